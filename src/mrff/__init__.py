@@ -1,0 +1,13 @@
+"""mrff: multirate feedforward perfect tracking control for MIMO motion systems."""
+
+from mrff import errors, models
+from mrff.errors import MRFFError, MRFFTypeError, MRFFWarning
+from mrff.plant import BalancedRealization
+from mrff.plant import as_plant
+from mrff.plant import balanced_realization
+from mrff.plant import invariant_zeros
+from mrff.plant import zoh
+from mrff.reference import Reference
+from mrff.reference import point_to_point
+
+__version__ = "0.1.0"

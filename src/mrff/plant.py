@@ -1,0 +1,394 @@
+"""Plants: one normalizer for what users pass, balanced realization, invariant zeros, ZOH.
+
+Every public function of mrff that takes a plant calls :func:`as_plant`, which accepts a
+python-control ``StateSpace``, a scipy ``StateSpace`` or an ``(A, B, C)`` / ``(A, B, C, D)``
+tuple, checks it, and returns a python-control ``StateSpace`` with labelled signals. The
+realization is never changed: the matrices of the result are copies of the user's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import scipy.linalg
+import scipy.signal
+
+from mrff._validate import finite_array, positive_scalar, read_only
+from mrff.errors import (
+    ContinuousTimeError,
+    DimensionError,
+    MRFFTypeError,
+    UnsupportedPlantError,
+)
+
+__all__ = [
+    "as_plant",
+    "plant_matrices",
+    "zoh",
+    "zoh_matrices",
+    "balanced_realization",
+    "BalancedRealization",
+    "invariant_zeros",
+    "same_realization",
+]
+
+
+def _labels(labels, count: int, prefix: str) -> list[str]:
+    if labels is None:
+        return [f"{prefix}[{i}]" for i in range(count)]
+    labels = [str(label) for label in labels]
+    if len(labels) != count:
+        raise DimensionError(f"{len(labels)} {prefix} names given for {count} signals")
+    return labels
+
+
+def as_plant(
+    plant,
+    *,
+    inputs=None,
+    outputs=None,
+    states=None,
+    name: str | None = None,
+) -> control.StateSpace:
+    """Normalize a continuous-time plant to a labelled python-control ``StateSpace``.
+
+    Parameters
+    ----------
+    plant : control.StateSpace, scipy.signal.StateSpace or tuple
+        The plant, as a python-control or scipy state space object, or as a tuple
+        ``(A, B, C)`` or ``(A, B, C, D)`` of arrays of shapes ``(n, n)``, ``(n, m)``,
+        ``(p, n)`` and ``(p, m)``.
+    inputs, outputs, states : sequence of str, optional
+        Signal names. By default the names of a python-control plant are kept and other
+        plants get ``u[i]``, ``y[i]`` and ``x[i]``.
+    name : str, optional
+        The system name.
+
+    Returns
+    -------
+    control.StateSpace
+        A continuous-time (``dt=0``) copy with the same matrices: the realization is not
+        changed.
+
+    Raises
+    ------
+    MRFFTypeError
+        If ``plant`` is not one of the accepted types (a transfer function, for example).
+    DimensionError
+        If the matrices do not fit together.
+    NonFiniteError
+        If a matrix contains NaN or infinity.
+    ContinuousTimeError
+        If the plant is discrete-time.
+    """
+    if isinstance(plant, control.StateSpace):
+        if control.isdtime(plant, strict=True):
+            raise ContinuousTimeError(
+                f"plant is discrete-time (dt={plant.dt}); mrff needs the continuous-time model"
+            )
+        matrices = (plant.A, plant.B, plant.C, plant.D)
+        inputs = inputs if inputs is not None else plant.input_labels
+        outputs = outputs if outputs is not None else plant.output_labels
+        states = states if states is not None else plant.state_labels
+        name = name if name is not None else plant.name
+    elif isinstance(plant, scipy.signal.StateSpace):
+        if plant.dt is not None:
+            raise ContinuousTimeError(
+                f"plant is discrete-time (dt={plant.dt}); mrff needs the continuous-time model"
+            )
+        matrices = (plant.A, plant.B, plant.C, plant.D)
+    elif isinstance(plant, (tuple, list)) and len(plant) in (3, 4):
+        matrices = tuple(plant)
+    elif isinstance(plant, (control.TransferFunction, scipy.signal.TransferFunction)):
+        raise MRFFTypeError(
+            "plant is a transfer function; mrff works in state space: convert it with "
+            "control.ss(...) or, better, build the state space model from the physics"
+        )
+    else:
+        raise MRFFTypeError(
+            "plant must be a control.StateSpace, a scipy.signal.StateSpace or an (A, B, C) or "
+            f"(A, B, C, D) tuple, got {type(plant).__name__}"
+        )
+    A, B, C, D = _check_matrices(*matrices)
+    n, m = B.shape
+    p = C.shape[0]
+    return control.ss(
+        A,
+        B,
+        C,
+        D,
+        inputs=_labels(inputs, m, "u"),
+        outputs=_labels(outputs, p, "y"),
+        states=_labels(states, n, "x"),
+        name=name,
+    )
+
+
+def _check_matrices(A, B, C, D=None):
+    A = finite_array(A, "A")
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise DimensionError(f"A has shape {A.shape} but should be square (n, n)")
+    n = A.shape[0]
+    if n == 0:
+        raise DimensionError("A is empty: the plant needs at least one state")
+    B = finite_array(B, "B")
+    if B.ndim == 1 and B.shape[0] == n:
+        B = B.reshape(n, 1)
+    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
+        raise DimensionError(f"B has shape {B.shape} but should be ({n}, m) with m >= 1")
+    C = finite_array(C, "C")
+    if C.ndim == 1 and C.shape[0] == n:
+        C = C.reshape(1, n)
+    if C.ndim != 2 or C.shape[1] != n or C.shape[0] == 0:
+        raise DimensionError(f"C has shape {C.shape} but should be (p, {n}) with p >= 1")
+    m, p = B.shape[1], C.shape[0]
+    if D is None:
+        D = np.zeros((p, m))
+    D = finite_array(D, "D")
+    if D.size == 1 and D.shape != (p, m) and float(D.reshape(-1)[0]) == 0.0:
+        D = np.zeros((p, m))
+    if D.shape != (p, m):
+        raise DimensionError(f"D has shape {D.shape} but should be ({p}, {m})")
+    return A, B, C, D
+
+
+def plant_matrices(plant) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return copies of ``(A, B, C, D)`` of any plant :func:`as_plant` accepts."""
+    normalized = as_plant(plant)
+    return (
+        np.array(normalized.A, dtype=float),
+        np.array(normalized.B, dtype=float),
+        np.array(normalized.C, dtype=float),
+        np.array(normalized.D, dtype=float),
+    )
+
+
+def same_realization(first, second, *, rtol: float = 1e-12) -> bool:
+    """True when two plants have the same matrices (the same realization), to ``rtol``."""
+    for a, b in zip(plant_matrices(first), plant_matrices(second), strict=True):
+        if a.shape != b.shape:
+            return False
+        scale = max(np.abs(a).max(initial=0.0), np.abs(b).max(initial=0.0), 1e-300)
+        if np.abs(a - b).max(initial=0.0) > rtol * scale:
+            return False
+    return True
+
+
+def zoh_matrices(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretization of ``(A, B)`` over ``T``, eqs. (24)-(25).
+
+    Returns ``(Phi, Gamma)`` with ``Phi = expm(A T)`` and ``Gamma = int_0^T expm(A s) ds B``,
+    both read off one matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``
+    (Van Loan), so no inverse of ``A`` is needed and singular ``A`` (integrators) is fine.
+    """
+    n, m = B.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n] = A * T
+    augmented[:n, n:] = B * T
+    exponential = scipy.linalg.expm(augmented)
+    return exponential[:n, :n], exponential[:n, n:]
+
+
+def zoh(plant, T: float) -> control.StateSpace:
+    """Exact ZOH discretization of a continuous-time plant, eqs. (24)-(26).
+
+    Parameters
+    ----------
+    plant : plant
+        Anything :func:`as_plant` accepts.
+    T : float
+        Sampling period in s, > 0.
+
+    Returns
+    -------
+    control.StateSpace
+        The discrete-time plant ``x[k+1] = A_s x[k] + B_s u[k]``, ``y[k] = C x[k] + D u[k]``
+        with ``dt=T`` and the plant's signal names.
+    """
+    continuous = as_plant(plant)
+    T = positive_scalar(T, "T", unit="s")
+    Phi, Gamma = zoh_matrices(np.asarray(continuous.A), np.asarray(continuous.B), T)
+    return control.ss(
+        Phi,
+        Gamma,
+        continuous.C,
+        continuous.D,
+        T,
+        inputs=continuous.input_labels,
+        outputs=continuous.output_labels,
+        states=continuous.state_labels,
+    )
+
+
+@dataclass(frozen=True)
+class BalancedRealization:
+    """A balanced realization and the transformation that produced it.
+
+    Attributes
+    ----------
+    plant : control.StateSpace
+        The balanced plant, ``A_b = T A T^-1``, ``B_b = T B``, ``C_b = C T^-1``.
+    hankel_singular_values : ndarray of shape (n,)
+        In decreasing order; both Gramians of ``plant`` equal ``diag`` of these.
+    transform : ndarray of shape (n, n)
+        ``T``, with ``x_balanced = T x``.
+    inverse_transform : ndarray of shape (n, n)
+        ``T^-1``, with ``x = T^-1 x_balanced``.
+    """
+
+    plant: control.StateSpace
+    hankel_singular_values: np.ndarray
+    transform: np.ndarray
+    inverse_transform: np.ndarray
+
+
+def _gramian_factor(gramian: np.ndarray) -> np.ndarray:
+    """A factor ``L`` with ``L L^T = gramian`` (Cholesky, or eigen-factor if semidefinite)."""
+    symmetric = 0.5 * (gramian + gramian.T)
+    try:
+        return scipy.linalg.cholesky(symmetric, lower=True)
+    except np.linalg.LinAlgError:
+        values, vectors = scipy.linalg.eigh(symmetric)
+        return vectors * np.sqrt(np.clip(values, 0.0, None))
+
+
+def balanced_realization(plant, *, rtol: float = 1e-12) -> BalancedRealization:
+    """Square-root balanced realization of a stable plant (scipy only, no slycot needed).
+
+    The Gramians solve ``A W_c + W_c A^T + B B^T = 0`` and ``A^T W_o + W_o A + C^T C = 0``.
+    With factors ``W_c = L_c L_c^T``, ``W_o = L_o L_o^T`` and the SVD
+    ``L_o^T L_c = U S V^T``, the transformation is ``T = S^-1/2 U^T L_o^T`` and
+    ``T^-1 = L_c V S^-1/2``; both Gramians of the result equal ``S``.
+
+    Parameters
+    ----------
+    plant : plant
+        A stable, minimal continuous-time plant (anything :func:`as_plant` accepts).
+    rtol : float
+        Hankel singular values below ``rtol`` times the largest mean a non-minimal plant.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        If the plant is not asymptotically stable, or not minimal.
+    """
+    original = as_plant(plant)
+    A, B, C, _ = plant_matrices(original)
+    if np.max(np.linalg.eigvals(A).real) >= 0.0:
+        raise UnsupportedPlantError(
+            "plant is not asymptotically stable, so its Gramians do not exist; "
+            "balanced_realization needs a stable plant"
+        )
+    controllability = scipy.linalg.solve_continuous_lyapunov(A, -B @ B.T)
+    observability = scipy.linalg.solve_continuous_lyapunov(A.T, -C.T @ C)
+    factor_c = _gramian_factor(controllability)
+    factor_o = _gramian_factor(observability)
+    U, singular_values, Vt = scipy.linalg.svd(factor_o.T @ factor_c)
+    if singular_values[-1] <= rtol * singular_values[0]:
+        raise UnsupportedPlantError(
+            "plant is not minimal (a Hankel singular value is "
+            f"{singular_values[-1]:.3g} against {singular_values[0]:.3g}); remove its "
+            "uncontrollable or unobservable modes first (control.minreal)"
+        )
+    scale = 1.0 / np.sqrt(singular_values)
+    transform = (scale[:, None] * U.T) @ factor_o.T
+    inverse = (factor_c @ Vt.T) * scale[None, :]
+    n = A.shape[0]
+    balanced = control.ss(
+        transform @ A @ inverse,
+        transform @ B,
+        C @ inverse,
+        original.D,
+        inputs=original.input_labels,
+        outputs=original.output_labels,
+        states=[f"xb[{i}]" for i in range(n)],
+        name=original.name,
+    )
+    return BalancedRealization(
+        plant=balanced,
+        hankel_singular_values=read_only(singular_values),
+        transform=read_only(transform),
+        inverse_transform=read_only(inverse),
+    )
+
+
+def _square_zeros(A, B, C, D, rtol: float) -> np.ndarray:
+    """Finite generalized eigenvalues of the square Rosenbrock pencil."""
+    n = A.shape[0]
+    pencil = np.block([[A, B], [C, D]])
+    mass = np.zeros_like(pencil)
+    mass[:n, :n] = np.eye(n)
+    alpha, beta = scipy.linalg.eig(pencil, mass, right=False, homogeneous_eigvals=True)
+    scale = np.linalg.norm(pencil, 1)
+    # 0/0 generalized eigenvalues: the pencil is singular (not of full normal rank).
+    if np.any((np.abs(beta) <= rtol) & (np.abs(alpha) <= rtol * scale)):
+        raise UnsupportedPlantError(
+            "the Rosenbrock pencil is singular: the plant's transfer matrix is not of full "
+            "normal rank, so every complex number is a zero"
+        )
+    finite = np.abs(beta) * scale > rtol * np.abs(alpha)
+    return alpha[finite] / beta[finite]
+
+
+def invariant_zeros(plant, *, rtol: float = 1e-9) -> np.ndarray:
+    """Invariant zeros of a plant: the values ``s`` where the Rosenbrock pencil
+    ``[[A - s I, B], [C, D]]`` loses rank.
+
+    Square plants: the finite generalized eigenvalues of the pencil (QZ). Non-square plants
+    are squared down twice with random orthonormal projections of the longer side; the
+    zeros of the plant are zeros of both squared-down plants, while the zeros a projection
+    adds change with it. Candidates common to both are kept when the pencil really drops
+    rank there.
+
+    Parameters
+    ----------
+    plant : plant
+        Anything :func:`as_plant` accepts.
+    rtol : float
+        Relative tolerance: a generalized eigenvalue larger than ``||pencil|| / rtol`` is
+        taken as infinite.
+
+    Returns
+    -------
+    ndarray of complex
+        The zeros, sorted by real part then imaginary part.
+    """
+    A, B, C, D = plant_matrices(plant)
+    n, m = B.shape
+    p = C.shape[0]
+    if p == m:
+        zeros = _square_zeros(A, B, C, D, rtol)
+    else:
+        zeros = _nonsquare_zeros(A, B, C, D, rtol)
+    order = np.lexsort((zeros.imag, zeros.real))
+    return zeros[order]
+
+
+def _nonsquare_zeros(A, B, C, D, rtol):
+    n, m = B.shape
+    p = C.shape[0]
+    generator = np.random.default_rng(20240607)
+    candidates = []
+    for _ in range(2):
+        if p > m:
+            projection, _ = np.linalg.qr(generator.standard_normal((p, m)))
+            candidates.append(_square_zeros(A, B, projection.T @ C, projection.T @ D, rtol))
+        else:
+            projection, _ = np.linalg.qr(generator.standard_normal((m, p)))
+            candidates.append(_square_zeros(A, B @ projection, C, D @ projection, rtol))
+    pencil_norm = np.linalg.norm(np.block([[A, B], [C, D]]), 2)
+    normal_rank = n + min(m, p)
+    kept = []
+    for z in candidates[0]:
+        if candidates[1].size == 0:
+            break
+        closest = np.min(np.abs(candidates[1] - z))
+        if closest > 1e-6 * max(1.0, abs(z)):
+            continue
+        pencil = np.block([[A - z * np.eye(n), B], [C, D]])
+        singular_values = np.linalg.svd(pencil, compute_uv=False)
+        if singular_values[normal_rank - 1] <= 1e-8 * (pencil_norm + abs(z)):
+            kept.append(z)
+    return np.array(kept, dtype=complex)
