@@ -1,7 +1,10 @@
 """mrff: multirate feedforward perfect tracking control for MIMO motion systems."""
 
-from mrff import errors, models
-from mrff.errors import MRFFError, MRFFTypeError, MRFFWarning
+from mrff import errors
+from mrff import models
+from mrff.errors import MRFFError
+from mrff.errors import MRFFTypeError
+from mrff.errors import MRFFWarning
 from mrff.plant import BalancedRealization
 from mrff.plant import as_plant
 from mrff.plant import balanced_realization

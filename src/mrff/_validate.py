@@ -12,10 +12,14 @@ from mrff.errors import DimensionError, MRFFTypeError, NonFiniteError, Parameter
 
 def finite_array(value, name: str, *, ndim: int | None = None) -> np.ndarray:
     """Return ``value`` as a float array, refusing complex, NaN and infinity."""
+    if np.iscomplexobj(value):
+        raise MRFFTypeError(f"{name} must be real, got complex values")
     try:
         array = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise MRFFTypeError(f"{name} must be a real numeric array, got {type(value).__name__}") from exc
+        raise MRFFTypeError(
+            f"{name} must be a real numeric array, got {type(value).__name__}"
+        ) from exc
     if ndim is not None and array.ndim != ndim:
         raise DimensionError(f"{name} must be {ndim}-dimensional, got shape {array.shape}")
     if not np.all(np.isfinite(array)):
@@ -52,7 +56,9 @@ def times_array(t, name: str = "t") -> np.ndarray:
     if array.ndim == 0:
         array = array.reshape(1)
     if array.ndim != 1:
-        raise DimensionError(f"{name} must be a scalar or 1-D array of instants, got shape {array.shape}")
+        raise DimensionError(
+            f"{name} must be a scalar or 1-D array of instants, got shape {array.shape}"
+        )
     return array
 
 

@@ -8,20 +8,20 @@ was received and what was expected, so that the command line can print it as one
 from __future__ import annotations
 
 __all__ = [
+    "ContinuousTimeError",
+    "DimensionError",
+    "FileFormatError",
+    "FrameError",
+    "IllConditionedWarning",
+    "InadmissibleIndicesError",
     "MRFFError",
     "MRFFTypeError",
-    "DimensionError",
-    "NonFiniteError",
-    "ContinuousTimeError",
-    "ParameterError",
-    "UnsupportedPlantError",
-    "SmoothnessError",
-    "InadmissibleIndicesError",
-    "FrameError",
-    "RealizationMismatchError",
-    "FileFormatError",
     "MRFFWarning",
-    "IllConditionedWarning",
+    "NonFiniteError",
+    "ParameterError",
+    "RealizationMismatchError",
+    "SmoothnessError",
+    "UnsupportedPlantError",
 ]
 
 

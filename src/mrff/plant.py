@@ -24,14 +24,14 @@ from mrff.errors import (
 )
 
 __all__ = [
+    "BalancedRealization",
     "as_plant",
+    "balanced_realization",
+    "invariant_zeros",
     "plant_matrices",
+    "same_realization",
     "zoh",
     "zoh_matrices",
-    "balanced_realization",
-    "BalancedRealization",
-    "invariant_zeros",
-    "same_realization",
 ]
 
 
@@ -356,7 +356,7 @@ def invariant_zeros(plant, *, rtol: float = 1e-9) -> np.ndarray:
         The zeros, sorted by real part then imaginary part.
     """
     A, B, C, D = plant_matrices(plant)
-    n, m = B.shape
+    m = B.shape[1]
     p = C.shape[0]
     if p == m:
         zeros = _square_zeros(A, B, C, D, rtol)

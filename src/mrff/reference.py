@@ -81,7 +81,9 @@ class Reference:
         return cls(ppoly.x, coefficients, names=names)
 
     @classmethod
-    def stack(cls, references: Sequence[Reference], *, names: Sequence[str] | None = None) -> Reference:
+    def stack(
+        cls, references: Sequence[Reference], *, names: Sequence[str] | None = None
+    ) -> Reference:
         """Stack references output-wise, on the union of their break points."""
         references = list(references)
         if not references or not all(isinstance(ref, Reference) for ref in references):
@@ -136,7 +138,11 @@ class Reference:
             (the last break point belongs to the held final value).
         """
         t = times_array(t)
-        if isinstance(derivative, bool) or not isinstance(derivative, (int, np.integer)) or derivative < 0:
+        if (
+            isinstance(derivative, bool)
+            or not isinstance(derivative, (int, np.integer))
+            or derivative < 0
+        ):
             raise ParameterError(f"derivative must be a non-negative integer, got {derivative!r}")
         return self._evaluate_right(t, int(derivative))
 
@@ -271,14 +277,14 @@ def _continuity(ppoly: scipy.interpolate.PPoly, rtol: float = 1e-9) -> np.ndarra
     left[0, 0] = right[0, 0]  # the held initial value
     right[-1, 0] = left[-1, 0]  # the held final value
     span = x[-1] - x[0]
-    amplitude = np.maximum(np.abs(left).max(axis=(0, 1)), np.abs(right).max(axis=(0, 1)))
+    amplitude = np.maximum(np.abs(left[:, 0]).max(axis=0), np.abs(right[:, 0]).max(axis=0))
     result = np.full((x.size, p), degree + 1, dtype=int)
     jumps = np.abs(left - right)
     for order in range(orders):
         # the natural scale of the order-th derivative of a move of this size and length
         scale = np.maximum(
             np.maximum(np.abs(left[:, order]).max(axis=0), np.abs(right[:, order]).max(axis=0)),
-            amplitude * span ** (-order) * 1e-6,
+            amplitude * span ** (-order),
         )
         scale = np.where(scale > 0.0, scale, 1.0)
         broken = jumps[:, order] > rtol * scale[None, :]

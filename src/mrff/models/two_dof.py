@@ -185,7 +185,9 @@ class TwoDofStage:
             name="two_dof_stage",
         )
 
-    def siso_nominal(self, kind: str = "decoupled") -> tuple[control.StateSpace, control.StateSpace]:
+    def siso_nominal(
+        self, kind: str = "decoupled"
+    ) -> tuple[control.StateSpace, control.StateSpace]:
         """Second-order nominal models G_2 of each axis: ``x_m/f_x`` and ``theta_y/tau_y``.
 
         The paper does not define G_2. Two derivations are offered:
@@ -218,7 +220,11 @@ class TwoDofStage:
                 gain, omega, zeta = self._dominant_pair(axis)
             models.append(
                 _second_order(
-                    gain, omega, zeta, inputs=[input_name], outputs=[output_name],
+                    gain,
+                    omega,
+                    zeta,
+                    inputs=[input_name],
+                    outputs=[output_name],
                     name=f"G2_{output_name}",
                 )
             )

@@ -1,0 +1,72 @@
+"""The ``mrff`` command.
+
+Each subcommand lives in its own module, which provides ``configure(parser)`` to add its
+options and ``run(arguments) -> int``. Errors that mrff raises on bad input (``MRFFError``,
+``MRFFTypeError``), a missing file or a bad option become one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from mrff.errors import MRFFError, MRFFTypeError
+
+__all__ = ["main"]
+
+# name -> (module, one-line help). Modules are imported only when their command runs, so
+# that ``mrff --help`` stays fast and a broken leaf cannot break the others.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "model": ("mrff._cli_model", "print the paper's 2-DOF stage model (Table I, eqs. 50-52)"),
+}
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    """An argparse parser whose errors are one line on stderr and exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from mrff import __version__
+
+    parser = _OneLineParser(
+        prog="mrff",
+        description="Multirate feedforward perfect tracking control for MIMO motion systems.",
+    )
+    parser.add_argument("--version", action="version", version=f"mrff {__version__}")
+    subparsers = parser.add_subparsers(
+        dest="command", metavar="COMMAND", parser_class=_OneLineParser
+    )
+    subparsers.required = True
+    for name, (module_name, help_text) in COMMANDS.items():
+        subparser = subparsers.add_parser(name, help=help_text, description=help_text)
+        subparser.set_defaults(_module=module_name)
+        importlib.import_module(module_name).configure(subparser)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``mrff`` command; returns the exit code (0 success, 2 bad input)."""
+    parser = build_parser()
+    arguments = parser.parse_args(argv)
+    module = importlib.import_module(arguments._module)
+    try:
+        return int(module.run(arguments) or 0)
+    except (MRFFError, MRFFTypeError) as error:
+        message = " ".join(str(error).split())
+        print(f"mrff {arguments.command}: error: {message}", file=sys.stderr)
+        return 2
+    except FileNotFoundError as error:
+        print(f"mrff {arguments.command}: error: file not found: {error.filename}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"mrff {arguments.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,37 @@
+"""Shared fixtures and plant builders for the mrff tests."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mrff.models import TwoDofStage
+
+
+@pytest.fixture(scope="session")
+def stage() -> TwoDofStage:
+    return TwoDofStage()
+
+
+@pytest.fixture(scope="session")
+def stage_plant(stage):
+    return stage.plant()
+
+
+def random_stable_matrix(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A random matrix whose eigenvalues all have real part <= -0.1."""
+    matrix = rng.standard_normal((n, n))
+    shift = np.max(np.linalg.eigvals(matrix).real) + 0.1 + rng.uniform(0.0, 1.0)
+    return matrix - shift * np.eye(n)
+
+
+def assert_same_roots(actual, expected, *, rtol: float) -> None:
+    """Two sets of complex roots agree, whatever their order (greedy nearest matching)."""
+    actual = list(np.asarray(actual, dtype=complex))
+    expected = np.asarray(expected, dtype=complex)
+    assert len(actual) == expected.size, f"{len(actual)} roots, expected {expected.size}"
+    for root in expected:
+        distances = [abs(candidate - root) for candidate in actual]
+        index = int(np.argmin(distances))
+        assert distances[index] <= rtol * max(1.0, abs(root)), f"no root near {root}: {actual}"
+        actual.pop(index)
