@@ -12,5 +12,13 @@ from mrff.plant import invariant_zeros
 from mrff.plant import zoh
 from mrff.reference import Reference
 from mrff.reference import point_to_point
+from mrff.signal import FeedforwardSignal
+from mrff.multirate import IndexChoice
+from mrff.multirate import MultirateFeedforward
+from mrff.multirate import admissible_indices
+from mrff.simulate import SimulationResult
+from mrff.simulate import TrackingErrors
+from mrff.simulate import simulate
+from mrff.simulate import tracking_errors
 
 __version__ = "0.1.0"

@@ -1,0 +1,593 @@
+"""Multirate feedforward for perfect tracking control, SISO and MIMO, eqs. (27)-(49).
+
+The plant is discretized at the fast period ``T_u`` and lifted over a frame
+``T_f = N T_u``: ``x[i+1] = A x[i] + B u[i]`` with ``x[i] = x(t_0 + i T_f)`` (eqs. 27, 43,
+45, 46). With ``B`` square and invertible, ``u[i] = B^-1 (x_d[i+1] - A x_d[i])`` puts the
+state exactly on the desired trajectory at every frame instant (eqs. 35, 44): that is
+perfect tracking.
+
+Hold pattern (the convention of this module)
+-------------------------------------------
+For the generalized controllability indices ``(sigma_1, ..., sigma_m)``, eqs. (40)-(42),
+with ``sum sigma_l = n`` and ``N = max sigma_l``, input ``l`` is held on ``sigma_l`` equal
+sub-intervals of the frame, each ``d_l = N / sigma_l`` fast periods long. With
+``(A_l, b_l)`` the ZOH discretization of ``(A_c, b_cl)`` over ``d_l T_u``, its lifted
+columns are ``[A_l^(sigma_l - 1) b_l, ..., A_l b_l, b_l]`` and the lifted input is stacked
+input by input, eq. (47): ``u[i] = (u_11, ..., u_1 sigma_1, u_21, ..., u_m sigma_m)``, where
+``u_lj`` is held on sub-interval ``j`` of the frame. For ``m = 1`` this is eq. (30); for the
+paper's ``(2, 2)`` it is exactly eq. (53). ``sigma_l = 0`` means input ``l`` is not used (it
+stays zero). A sub-interval that is not a whole number of ``T_u`` (``sigma_l`` does not
+divide ``N``) raises :class:`~mrff.errors.FrameError`.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import warnings
+from dataclasses import dataclass, field
+from numbers import Integral
+
+import control
+import numpy as np
+import scipy.linalg
+
+from mrff._validate import finite_array, positive_scalar, read_only
+from mrff.errors import (
+    DimensionError,
+    FrameError,
+    IllConditionedWarning,
+    InadmissibleIndicesError,
+    MRFFTypeError,
+    ParameterError,
+    RealizationMismatchError,
+    UnsupportedPlantError,
+)
+from mrff.plant import as_plant, plant_matrices, same_realization, zoh_matrices
+from mrff.signal import FeedforwardSignal, sample_index
+
+__all__ = [
+    "ILL_CONDITIONED_THRESHOLD",
+    "IndexChoice",
+    "MultirateFeedforward",
+    "admissible_indices",
+]
+
+#: Condition number of the lifted ``B`` above which :class:`IllConditionedWarning` is
+#: given. Solving with ``B`` loses about ``log10(cond)`` of the 16 digits of a double, so
+#: above 1e10 fewer than 6 digits are left: on a 100 um stroke the frame-instant error can
+#: then reach ~0.1 nm, no longer the round-off level perfect tracking is about. Below it
+#: (the stage's (2, 2) is ~5e5 in physical coordinates) the loss is invisible.
+ILL_CONDITIONED_THRESHOLD = 1e10
+
+#: Continuous-time selection matrices whose smallest singular value (after scaling, see
+#: ``_independent``) is below this relative size count as dependent, eq. (40).
+_INDEPENDENCE_RTOL = 1e-10
+
+#: Above this many candidate index tuples admissible_indices refuses to enumerate.
+_MAX_CANDIDATES = 200_000
+
+
+@dataclass(frozen=True)
+class IndexChoice:
+    """One admissible choice of generalized controllability indices, eqs. (40)-(42).
+
+    Attributes
+    ----------
+    indices : tuple of int
+        ``(sigma_1, ..., sigma_m)``, summing to ``n``.
+    condition_number : float
+        2-norm condition number of the lifted ``B`` in the plant's realization.
+    samples_per_frame : int
+        ``N = max sigma_l``, so ``T_f = N T_u`` (eqs. 42, 49).
+    """
+
+    indices: tuple[int, ...]
+    condition_number: float
+    samples_per_frame: int
+
+    @property
+    def digits_lost(self) -> float:
+        """``log10(condition_number)``: decimal digits a solve with this ``B`` can lose."""
+        return math.log10(self.condition_number)
+
+
+# ---- lifting ----------------------------------------------------------------------------
+def _check_indices(indices, n: int, m: int) -> tuple[int, ...]:
+    try:
+        values = tuple(indices)
+    except TypeError as exc:
+        raise MRFFTypeError(
+            f"indices must be a sequence of {m} integers, got {type(indices).__name__}"
+        ) from exc
+    for value in values:
+        if isinstance(value, bool) or not isinstance(value, Integral):
+            raise MRFFTypeError(f"indices must be integers, got {indices!r}")
+    values = tuple(int(value) for value in values)
+    if len(values) != m:
+        raise InadmissibleIndicesError(
+            f"indices {values} has {len(values)} entries but the plant has {m} inputs: give "
+            "one sigma_l per input"
+        )
+    if any(value < 0 for value in values):
+        raise InadmissibleIndicesError(f"indices {values} has a negative entry; sigma_l >= 0")
+    if sum(values) != n:
+        raise InadmissibleIndicesError(
+            f"indices {values} sum to {sum(values)} but must sum to the plant order n = {n}, "
+            "eq. (41)"
+        )
+    return values
+
+
+def _hold_lengths(indices: tuple[int, ...]) -> list[int] | None:
+    """``d_l = N / sigma_l`` fast periods per sub-interval, or None if one is not whole."""
+    N = max(indices)
+    if any(sigma and N % sigma for sigma in indices):
+        return None
+    return [N // sigma if sigma else 0 for sigma in indices]
+
+
+class _Lifter:
+    """Lifted columns of each input, cached by (sub-interval length, count)."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, T_u: float):
+        self.A, self.B, self.T_u = A, B, T_u
+        self._zoh: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._columns: dict[tuple[int, int, int], np.ndarray] = {}
+
+    def zoh(self, d: int) -> tuple[np.ndarray, np.ndarray]:
+        if d not in self._zoh:
+            self._zoh[d] = zoh_matrices(self.A, self.B, d * self.T_u)
+        return self._zoh[d]
+
+    def columns(self, l: int, sigma: int, d: int) -> np.ndarray:
+        """``[A_l^(sigma-1) b_l, ..., A_l b_l, b_l]``, shape ``(n, sigma)``."""
+        key = (l, sigma, d)
+        if key not in self._columns:
+            Phi, Gamma = self.zoh(d)
+            columns = [Gamma[:, l]]
+            for _ in range(sigma - 1):
+                columns.append(Phi @ columns[-1])
+            self._columns[key] = np.column_stack(columns[::-1])
+        return self._columns[key]
+
+    def lifted_B(self, indices: tuple[int, ...], lengths: list[int]) -> np.ndarray:
+        blocks = [
+            self.columns(l, sigma, d)
+            for l, (sigma, d) in enumerate(zip(indices, lengths, strict=True))
+            if sigma
+        ]
+        return np.hstack(blocks)
+
+
+def _krylov(A: np.ndarray, B: np.ndarray, T: float) -> list[np.ndarray]:
+    """Per input, the columns ``(T A)^k b_l / |b_l|`` for ``k < n``: the time scaling keeps
+    the powers of ``A`` at the size of the lifted columns."""
+    n, m = B.shape
+    result = []
+    for l in range(m):
+        b = B[:, l] / max(np.linalg.norm(B[:, l]), 1e-300)
+        columns = [b]
+        for _ in range(n - 1):
+            columns.append(T * (A @ columns[-1]))
+        result.append(np.column_stack(columns))
+    return result
+
+
+def _independent(krylov: list[np.ndarray], indices: tuple[int, ...]) -> bool:
+    """True when ``{A^k b_l : k < sigma_l}`` are linearly independent, eq. (40)."""
+    selected = np.hstack([krylov[l][:, :sigma] for l, sigma in enumerate(indices) if sigma])
+    # equilibrate rows and columns so that the physical units of the states do not decide
+    rows = np.abs(selected).max(axis=1)
+    if np.any(rows == 0.0):
+        return False
+    selected = selected / rows[:, None]
+    selected = selected / np.linalg.norm(selected, axis=0)[None, :]
+    singular_values = np.linalg.svd(selected, compute_uv=False)
+    return bool(singular_values[-1] > _INDEPENDENCE_RTOL * singular_values[0])
+
+
+def _condition(matrix: np.ndarray) -> float:
+    singular_values = np.linalg.svd(matrix, compute_uv=False)
+    if singular_values[-1] == 0.0:
+        return math.inf
+    return float(singular_values[0] / singular_values[-1])
+
+
+def _invertible(condition_number: float, n: int) -> bool:
+    """Numerically invertible: a solve keeps at least a few digits."""
+    return condition_number * n * np.finfo(float).eps < 1e-2
+
+
+def _compositions(n: int, m: int):
+    """Every ``(sigma_1, ..., sigma_m)`` of non-negative integers summing to ``n``."""
+    for cuts in itertools.combinations(range(n + m - 1), m - 1):
+        bounds = (-1, *cuts, n + m - 1)
+        yield tuple(bounds[j + 1] - bounds[j] - 1 for j in range(m))
+
+
+def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
+    """Every admissible choice of generalized controllability indices, best first.
+
+    A choice ``(sigma_1, ..., sigma_m)`` is admissible when (eqs. 40-42)
+
+    - ``sum sigma_l = n`` and every ``sigma_l >= 0``;
+    - the continuous-time vectors ``{A^k b_l : k < sigma_l}`` are linearly independent;
+    - the hold rule is satisfiable: every nonzero ``sigma_l`` divides ``N = max sigma_l``,
+      so each sub-interval is a whole number of ``T_u``;
+    - the lifted ``B`` (module notes) is numerically invertible:
+      ``cond(B) * n * eps < 1e-2``.
+
+    Parameters
+    ----------
+    plant : plant
+        Anything :func:`mrff.plant.as_plant` accepts; its realization is used as given.
+    T_u : float
+        Fast (input hold) period in s, > 0.
+
+    Returns
+    -------
+    list of IndexChoice
+        Sorted by the 2-norm condition number of the lifted ``B`` in the plant's own
+        realization (the quantity that decides how many digits the solve of eq. (44) keeps),
+        then by ``N`` (shorter frames first), then by the indices. Empty when no choice is
+        admissible.
+
+    Raises
+    ------
+    ParameterError, NonFiniteError
+        If ``T_u`` is not a positive finite number.
+    UnsupportedPlantError
+        If the plant is not controllable (no choice is admissible), or has so many states
+        and inputs that enumeration is unreasonable (pass ``indices`` explicitly then).
+
+    Notes
+    -----
+    For the paper's stage (``TwoDofStage().plant()``, ``T_u = 200 us``) the condition
+    numbers are about 2.7e8 (4, 0), 5.9e8 (3, 1), 5.4e5 (2, 2), 5.7e7 (1, 3) and 1.2e10
+    (0, 4) in physical coordinates, and 5.3e6, 2.3e6, 1.2e3, 1.3e5 and 7.5e7 in the
+    balanced realization: (2, 2) is first in both.
+    """
+    continuous = as_plant(plant)
+    T_u = positive_scalar(T_u, "T_u", unit="s")
+    A, B, _, _ = plant_matrices(continuous)
+    n, m = B.shape
+    count = math.comb(n + m - 1, m - 1)
+    if count > _MAX_CANDIDATES:
+        raise UnsupportedPlantError(
+            f"a plant with n = {n} states and m = {m} inputs has {count} candidate index "
+            "choices; too many to enumerate: pass indices=(...) to MultirateFeedforward"
+        )
+    _check_controllable(A, B)
+    lifter = _Lifter(A, B, T_u)
+    krylov = _krylov(A, B, n * T_u)
+    choices = []
+    for indices in _compositions(n, m):
+        lengths = _hold_lengths(indices)
+        if lengths is None or not _independent(krylov, indices):
+            continue
+        condition_number = _condition(lifter.lifted_B(indices, lengths))
+        if _invertible(condition_number, n):
+            choices.append(IndexChoice(indices, condition_number, max(indices)))
+    choices.sort(key=lambda c: (c.condition_number, c.samples_per_frame, c.indices))
+    if not choices:
+        raise UnsupportedPlantError(
+            "no choice of controllability indices gives an invertible lifted B at "
+            f"T_u = {T_u:g} s; the plant may be (numerically) uncontrollable or T_u may hit "
+            "a pathological sampling period"
+        )
+    return choices
+
+
+def _check_controllable(A: np.ndarray, B: np.ndarray) -> None:
+    """PBH test at each eigenvalue: ``[A - lambda I, B]`` must have full row rank."""
+    n = A.shape[0]
+    scale = max(np.linalg.norm(A, 2), np.linalg.norm(B, 2), 1e-300)
+    for eigenvalue in np.linalg.eigvals(A):
+        pencil = np.hstack([A - eigenvalue * np.eye(n), B])
+        smallest = np.linalg.svd(pencil, compute_uv=False)[-1]
+        if smallest <= 1e-12 * (scale + abs(eigenvalue)):
+            raise UnsupportedPlantError(
+                f"plant is not controllable: the mode at s = {eigenvalue:.6g} cannot be moved "
+                "by any input (PBH test); remove it (control.minreal) or add an actuator"
+            )
+
+
+# ---- the design --------------------------------------------------------------------------
+@dataclass(frozen=True, init=False)
+class MultirateFeedforward:
+    """A multirate feedforward design for perfect tracking control, eqs. (27)-(49).
+
+    Parameters
+    ----------
+    plant : plant
+        Continuous-time plant; anything :func:`mrff.plant.as_plant` accepts. The design is
+        in this realization: the state trajectory must be too.
+    T_u : float
+        Fast (input hold) period in s, > 0.
+    indices : sequence of int, optional
+        Generalized controllability indices ``(sigma_1, ..., sigma_m)``. By default the
+        first of :func:`admissible_indices`: the smallest condition number of the lifted
+        ``B`` in this realization. For the paper's stage this is ``(2, 2)``, in physical
+        and in balanced coordinates.
+
+    Attributes
+    ----------
+    plant : control.StateSpace
+        The plant, normalized (same realization).
+    T_u, T_f : float
+        Fast and frame periods in s, ``T_f = N T_u`` (eq. 49).
+    samples_per_frame : int
+        ``N = max sigma_l`` (eq. 42).
+    indices : tuple of int
+        The controllability indices used.
+    A : ndarray of shape (n, n)
+        Lifted state matrix ``expm(A_c T_f)``, eqs. (29), (45).
+    B : ndarray of shape (n, n)
+        Lifted input matrix, eqs. (30), (43), (53); see the module notes for the columns.
+    condition_number : float
+        2-norm condition number of ``B``.
+
+    Raises
+    ------
+    ParameterError, NonFiniteError
+        If ``T_u`` is not a positive finite number.
+    InadmissibleIndicesError
+        If ``indices`` has the wrong length, a negative entry, the wrong sum, dependent
+        continuous-time vectors or a singular lifted ``B``.
+    FrameError
+        If a sub-interval ``T_f / sigma_l`` is not a whole number of ``T_u``.
+    UnsupportedPlantError
+        If the plant is not controllable.
+
+    Warns
+    -----
+    IllConditionedWarning
+        If ``condition_number`` exceeds :data:`ILL_CONDITIONED_THRESHOLD` (1e10).
+    """
+
+    plant: control.StateSpace = field(repr=False)
+    T_u: float
+    indices: tuple[int, ...]
+    samples_per_frame: int
+    A: np.ndarray = field(repr=False)
+    B: np.ndarray = field(repr=False)
+    condition_number: float
+    _lu: tuple = field(repr=False, compare=False)
+    _slots: np.ndarray = field(repr=False, compare=False)
+
+    def __init__(self, plant, *, T_u: float, indices=None):
+        continuous = as_plant(plant)
+        T_u = positive_scalar(T_u, "T_u", unit="s")
+        A_c, B_c, _, _ = plant_matrices(continuous)
+        n, m = B_c.shape
+        if indices is None:
+            indices = admissible_indices(continuous, T_u=T_u)[0].indices
+        else:
+            indices = _check_indices(indices, n, m)
+            lengths = _hold_lengths(indices)
+            if lengths is None:
+                N = max(indices)
+                raise FrameError(
+                    f"indices {indices}: with N = max sigma_l = {N}, a sub-interval "
+                    f"T_f / sigma_l is not a whole number of T_u for sigma_l in "
+                    f"{[s for s in indices if s and N % s]}; choose indices that divide N"
+                )
+            _check_controllable(A_c, B_c)
+            if not _independent(_krylov(A_c, B_c, n * T_u), indices):
+                raise InadmissibleIndicesError(
+                    f"indices {indices}: the vectors A^k b_l, k < sigma_l, are linearly "
+                    "dependent, eq. (40); see mrff.admissible_indices for the valid choices"
+                )
+        lengths = _hold_lengths(indices)
+        N = max(indices)
+        lifter = _Lifter(A_c, B_c, T_u)
+        lifted_B = lifter.lifted_B(indices, lengths)
+        condition_number = _condition(lifted_B)
+        if not _invertible(condition_number, n):
+            raise InadmissibleIndicesError(
+                f"indices {indices}: the lifted B is numerically singular (condition number "
+                f"{condition_number:.3g}); see mrff.admissible_indices for the valid choices"
+            )
+        lifted_A = scipy.linalg.expm(A_c * (N * T_u))
+        if condition_number > ILL_CONDITIONED_THRESHOLD:
+            warnings.warn(
+                f"the lifted B for indices {indices} has condition number "
+                f"{condition_number:.3g} > {ILL_CONDITIONED_THRESHOLD:.0e}: about "
+                f"{math.log10(condition_number):.0f} of 16 digits of the feedforward are "
+                "lost; use a balanced realization or another index choice",
+                IllConditionedWarning,
+                stacklevel=2,
+            )
+        # slots[s, l]: position in the lifted input u[i] of input l during fast period s of
+        # the frame (eq. 47); n points at an appended zero for unused inputs (sigma_l = 0)
+        offsets = np.concatenate([[0], np.cumsum(indices)[:-1]])
+        s = np.arange(N)[:, None]
+        held = np.asarray(lengths)[None, :]
+        slots = np.where(held > 0, offsets[None, :] + s // np.maximum(held, 1), n)
+        object.__setattr__(self, "plant", continuous)
+        object.__setattr__(self, "T_u", T_u)
+        object.__setattr__(self, "indices", tuple(indices))
+        object.__setattr__(self, "samples_per_frame", N)
+        object.__setattr__(self, "A", read_only(lifted_A))
+        object.__setattr__(self, "B", read_only(lifted_B))
+        object.__setattr__(self, "condition_number", condition_number)
+        object.__setattr__(self, "_lu", scipy.linalg.lu_factor(lifted_B))
+        object.__setattr__(self, "_slots", read_only(slots))
+
+    # ---- derived quantities ------------------------------------------------------------
+    @property
+    def T_f(self) -> float:
+        """Frame period ``N T_u`` in s, eq. (49)."""
+        return self.samples_per_frame * self.T_u
+
+    @property
+    def n_states(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.indices)
+
+    # ---- lifting ------------------------------------------------------------------------
+    def unlift(self, lifted_inputs, *, start: float = 0.0) -> FeedforwardSignal:
+        """Inverse lifting: stacked frame inputs to a signal at ``T_u`` (the ``L^-1`` of
+        Fig. 2).
+
+        Parameters
+        ----------
+        lifted_inputs : array_like of shape (F, n)
+            ``u[i]`` of eq. (47) for ``F`` consecutive frames, time-major.
+        start : float
+            The first frame instant in s.
+
+        Returns
+        -------
+        FeedforwardSignal
+            ``F N`` held values; input ``l`` holds ``u_lj[i]`` on sub-interval ``j`` of
+            frame ``i``.
+        """
+        lifted = finite_array(lifted_inputs, "lifted_inputs")
+        n = self.n_states
+        if lifted.ndim != 2 or lifted.shape[1] != n:
+            raise DimensionError(
+                f"lifted_inputs has shape {lifted.shape} but should be (frames, {n})"
+            )
+        padded = np.hstack([lifted, np.zeros((lifted.shape[0], 1))])
+        values = padded[:, self._slots].reshape(-1, self.n_inputs)
+        return FeedforwardSignal.from_array(
+            values,
+            T_u=self.T_u,
+            t0=start,
+            samples_per_frame=self.samples_per_frame,
+            input_names=tuple(self.plant.input_labels),
+        )
+
+    def lift(self, signal: FeedforwardSignal) -> np.ndarray:
+        """Lifting: a signal at ``T_u`` to the stacked frame inputs ``u[i]`` of eq. (47).
+
+        Parameters
+        ----------
+        signal : FeedforwardSignal
+            With this design's ``T_u``, ``N`` and input count, a whole number of frames
+            long, and piecewise constant on the hold pattern.
+
+        Returns
+        -------
+        ndarray of shape (F, n)
+
+        Raises
+        ------
+        DimensionError
+            If the input count differs from the design's.
+        FrameError
+            If ``T_u`` or ``N`` differ from the design's, the signal is not whole frames,
+            or a value changes inside a hold sub-interval.
+        """
+        self._check_signal(signal)
+        N, n, m = self.samples_per_frame, self.n_states, self.n_inputs
+        if signal.n_samples % N:
+            raise FrameError(
+                f"signal has {signal.n_samples} samples, not a whole number of frames of N = {N}"
+            )
+        frames = signal.values.reshape(-1, N, m)
+        lifted = np.zeros((frames.shape[0], n + 1))
+        for l in range(m):
+            lifted[:, self._slots[:, l]] = frames[:, :, l]  # last write per slot wins
+        rebuilt = lifted[:, self._slots].reshape(-1, N, m)
+        scale = max(np.abs(frames).max(), 1e-300)
+        if np.abs(rebuilt - frames).max() > 1e-12 * scale:
+            raise FrameError(
+                f"signal is not piecewise constant on the hold pattern of indices {self.indices}"
+            )
+        return lifted[:, :n]
+
+    def _check_signal(self, signal) -> None:
+        if not isinstance(signal, FeedforwardSignal):
+            raise MRFFTypeError(f"signal must be a FeedforwardSignal, got {type(signal).__name__}")
+        if signal.n_inputs != self.n_inputs:
+            raise DimensionError(
+                f"signal has {signal.n_inputs} inputs but the design has {self.n_inputs}"
+            )
+        if abs(signal.T_u - self.T_u) > 1e-12 * self.T_u:
+            raise FrameError(f"signal has T_u = {signal.T_u:g} s but the design has {self.T_u:g} s")
+        if signal.samples_per_frame != self.samples_per_frame:
+            raise FrameError(
+                f"signal has N = {signal.samples_per_frame} samples per frame but the design "
+                f"has {self.samples_per_frame}"
+            )
+
+    # ---- the feedforward ----------------------------------------------------------------
+    def frame_range(self, state_trajectory, *, duration: float) -> tuple[int, int]:
+        """Integer frame indices ``(first, last)``: frame instants ``t_0 + i T_f``.
+
+        ``first = floor((start - t_0) / T_f)`` (negative with preactuation) and
+        ``last = ceil(duration / T_f)``, where ``t_0`` is the reference start and ``start``
+        the state trajectory's start.
+        """
+        duration = positive_scalar(duration, "duration", unit="s")
+        t0 = float(state_trajectory.reference.start)
+        start = float(state_trajectory.start)
+        T_f = self.T_f
+        first = int(sample_index(np.array([start]), t0, T_f)[0])
+        last = math.ceil(duration / T_f)
+        if (last - 1) * T_f >= duration:  # guard the ceil against round-off upward
+            last -= 1
+        return min(first, 0), max(last, 1)
+
+    def input(self, state_trajectory, *, duration: float) -> FeedforwardSignal:
+        """The perfect-tracking feedforward ``u_ff``, eqs. (35) and (44), at ``T_u``.
+
+        Parameters
+        ----------
+        state_trajectory : StateTrajectory
+            Desired state ``x_d(t)`` in this design's realization, used through
+            ``x_d(t)`` (shape ``(len(t), n)``), ``.start``, ``.plant`` and ``.reference``.
+        duration : float
+            Length in s after the reference start ``t_0`` to cover; rounded up to whole
+            frames.
+
+        Returns
+        -------
+        FeedforwardSignal
+            Frames ``i = first .. last - 1`` (:meth:`frame_range`), starting at the frame
+            instant ``t_0 + first T_f`` (at or before the state trajectory's start, so
+            preactuation is included). The plant is taken at rest at the first frame,
+            ``x[first] = 0``, so ``u_ff[first] = B^-1 x_d[first + 1]``; from then on every
+            frame instant is met exactly: ``x[i + 1] = x_d[i + 1]``.
+
+        Raises
+        ------
+        ParameterError
+            If ``duration`` is not positive, or the reference does not start at rest.
+        RealizationMismatchError
+            If the state trajectory is in another realization than the design.
+        """
+        duration = positive_scalar(duration, "duration", unit="s")
+        if not same_realization(state_trajectory.plant, self.plant):
+            raise RealizationMismatchError(
+                "state_trajectory was built for another realization than this design; build "
+                "both from the same plant object (x_d must be in the design's coordinates)"
+            )
+        reference = state_trajectory.reference
+        if not reference.starts_at_rest():
+            raise ParameterError(
+                f"the reference starts at {np.asarray(reference.initial_value)}, not at rest: "
+                "multirate feedforward starts the plant at x = 0; shift the reference so it "
+                "starts at zero"
+            )
+        first, last = self.frame_range(state_trajectory, duration=duration)
+        t0 = float(reference.start)
+        instants = t0 + np.arange(first, last + 1) * self.T_f
+        desired = np.array(state_trajectory(instants), dtype=float)
+        n = self.n_states
+        if desired.shape != (instants.size, n):
+            raise DimensionError(
+                f"state_trajectory returned shape {desired.shape}, expected ({instants.size}, {n})"
+            )
+        previous = desired[:-1].copy()
+        previous[0] = 0.0  # rest start, the plant is at x = 0 at the first frame
+        # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve
+        right = desired[1:] - previous @ self.A.T
+        lifted = scipy.linalg.lu_solve(self._lu, right.T).T
+        return self.unlift(lifted, start=float(instants[0]))
