@@ -20,5 +20,7 @@ from mrff.simulate import SimulationResult
 from mrff.simulate import TrackingErrors
 from mrff.simulate import simulate
 from mrff.simulate import tracking_errors
+from mrff.state_trajectory import StateTrajectory
+from mrff.state_trajectory import state_trajectory
 
 __version__ = "0.1.0"

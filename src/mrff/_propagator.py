@@ -1,0 +1,98 @@
+"""Vectorized ``X e^{J tau} h`` for many instants ``tau`` (private).
+
+The zero dynamics of a state trajectory are evaluated as ``X e^{J tau} h`` at up to
+millions of instants. Two evaluators, chosen once per matrix:
+
+- **modal**, when the eigenvector matrix ``W`` of ``J`` is well conditioned:
+  ``X W diag(e^{lambda tau}) W^-1 h``, one complex exponential per eigenvalue and instant;
+  the error is about ``cond(W)`` round-offs.
+- **grid + Taylor** otherwise: ``tau = q s + delta`` with a step ``s = 1/(2 ||J||)``; the
+  vectors ``e^{J q s} h`` come from repeated products with ``expm(J s)`` for the few
+  distinct ``q``, and ``e^{J delta}`` (``||J delta|| <= 1/4``) from a 14-term Taylor series
+  applied to all instants at once. No eigenvectors, so no loss for defective ``J``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+__all__ = ["Propagator"]
+
+_MODAL_CONDITION_LIMIT = 1e4
+_TAYLOR_TERMS = 14
+_UNDERFLOW = 1e-30
+
+
+class Propagator:
+    """``X e^{J tau} h`` (and ``X J e^{J tau} h``) for arrays of ``tau``.
+
+    Parameters
+    ----------
+    J : ndarray of shape (k, k)
+    X : ndarray of shape (n, k)
+    """
+
+    def __init__(self, J: np.ndarray, X: np.ndarray, *, force: str | None = None):
+        self.J = J
+        self.X = X
+        self.XJ = X @ J
+        self.mode = "empty" if J.shape[0] == 0 else "modal"
+        if self.mode == "modal":
+            eigenvalues, W = scipy.linalg.eig(J)
+            condition = np.linalg.cond(W)
+            if (
+                force == "taylor"
+                or not np.isfinite(condition)
+                or condition > _MODAL_CONDITION_LIMIT
+            ):
+                self.mode = "taylor"
+            else:
+                self.eigenvalues = eigenvalues
+                self.W = W
+                self.XW = X @ W
+                self.XW_lambda = self.XW * eigenvalues[None, :]
+        if self.mode == "taylor":
+            norm = max(np.linalg.norm(J, 1), 1e-300)
+            self.step = 0.5 / norm
+            self.forward = scipy.linalg.expm(J * self.step)
+            self.backward = scipy.linalg.expm(-J * self.step)
+
+    def apply(self, tau: np.ndarray, h: np.ndarray, derivative: int = 0) -> np.ndarray:
+        """Rows ``X e^{J tau_i} h`` (``derivative=1``: ``X J e^{J tau_i} h``), shape
+        ``(len(tau), n)``. All ``tau`` must have one sign (``>= 0`` or ``<= 0``)."""
+        n = self.X.shape[0]
+        if self.mode == "empty" or tau.size == 0:
+            return np.zeros((tau.size, n))
+        if self.mode == "modal":
+            coefficients = np.linalg.solve(self.W, h.astype(complex))
+            left = self.XW_lambda if derivative else self.XW
+            modes = np.exp(np.multiply.outer(tau, self.eigenvalues)) * coefficients[None, :]
+            return (modes @ left.T).real
+        return self._taylor(tau, h) @ (self.XJ if derivative else self.X).T
+
+    def _taylor(self, tau: np.ndarray, h: np.ndarray) -> np.ndarray:
+        """``e^{J tau_i} h`` for all i, shape ``(len(tau), k)``."""
+        q = np.rint(tau / self.step).astype(np.int64)
+        delta = tau - q * self.step
+        backward = q.min() < 0
+        steps = np.abs(q)
+        count = int(steps.max()) + 1
+        matrix = self.backward if backward else self.forward
+        # e^{J q s} h for q = 0..count-1 (sequential, one k x k product each); stop once the
+        # vector has decayed far below round-off of h (the rest is exactly zero then)
+        base = np.zeros((count, h.size))
+        vector = h.astype(float)
+        limit = _UNDERFLOW * max(np.linalg.norm(h), 1e-300)
+        for index in range(count):
+            base[index] = vector
+            vector = matrix @ vector
+            if np.linalg.norm(vector) < limit:
+                break
+        term = base[steps]
+        result = term.copy()
+        JT = self.J.T
+        for order in range(1, _TAYLOR_TERMS + 1):
+            term = (term @ JT) * (delta / order)[:, None]
+            result += term
+        return result
