@@ -1,0 +1,272 @@
+"""The conventional feedforward methods the paper compares against (Fig. 5).
+
+- **Method 1** (:func:`decoupled_feedforward`): one SISO multirate feedforward per axis,
+  designed on the axis' second-order nominal model G_2; the couplings are ignored.
+- **Method 2** (:func:`precompensated_feedforward`): a continuous-time precompensator
+  ``K(s)`` with ``P(s) K(s) = diag(g_11, ..., g_mm)`` cancels the interaction; it is realized
+  in state space, discretized by Tustin at ``T_u``, and fed with the SISO multirate
+  feedforward of each axis (method 1's signal).
+
+Both return a :class:`~mrff.signal.FeedforwardSignal`, so all methods go through the same
+simulator and error summary.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import control
+import numpy as np
+import scipy.signal
+
+from mrff._recursion import propagate
+from mrff._validate import positive_scalar
+from mrff.errors import DimensionError, UnsupportedPlantError
+from mrff.multirate import MultirateFeedforward
+from mrff.plant import as_plant, plant_matrices
+from mrff.reference import Reference
+from mrff.signal import FeedforwardSignal
+from mrff.state_trajectory import state_trajectory
+
+__all__ = [
+    "combine_signals",
+    "decoupled_feedforward",
+    "decoupling_precompensator",
+    "precompensated_feedforward",
+    "relative_degrees",
+]
+
+
+def relative_degrees(plant, *, rtol: float = 1e-10) -> np.ndarray:
+    """Relative degree ``r_i`` of each output: the first ``k`` with ``c_i A^(k-1) B != 0``.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        If an output does not depend on the input at all.
+    """
+    A, B, C, _ = plant_matrices(plant)
+    n = A.shape[0]
+    degrees = np.zeros(C.shape[0], dtype=int)
+    scale_b = np.linalg.norm(B, 2)
+    for i, row in enumerate(C):
+        markov = row.copy()
+        scale = np.linalg.norm(row)
+        for k in range(1, n + 1):
+            value = markov @ B
+            if np.linalg.norm(value) > rtol * scale * scale_b:
+                degrees[i] = k
+                break
+            markov = markov @ A
+            scale *= max(np.linalg.norm(A, 2), 1.0)
+        else:
+            raise UnsupportedPlantError(f"output {i} of the plant does not depend on the input")
+    return degrees
+
+
+def decoupling_precompensator(plant, *, rtol: float = 1e-10) -> control.StateSpace:
+    """Continuous-time precompensator ``K(s)`` with ``P(s) K(s) = diag(g_11, ..., g_mm)``.
+
+    Built in state space, never through transfer-function polynomials. With ``r_i`` the
+    relative degree of output ``i``, ``Lambda = [c_i A^(r_i - 1) B]`` the decoupling matrix
+    and ``Omega = [c_i; c_i A; ...; c_i A^(r_i - 1)]`` (square when ``sum r_i = n``, i.e. when
+    the plant has no zero dynamics), the plant input that makes output ``i`` follow
+    ``w_i(t)`` exactly is ``u = Lambda^-1 (w^(r) - R Omega^-1 W)``, with ``R = [c_i A^r_i]``
+    and ``W`` the stacked derivatives ``w_i^(k)``, ``k < r_i``. Taking ``w_i = g_ii v_i``
+    realized by ``(A, b_i, c_i)``, all these derivatives are linear in the states of the
+    ``g_ii`` realizations and in ``v``: ``K`` has ``m n`` states and is proper because
+    ``g_ii`` has relative degree at least ``r_i``.
+
+    Parameters
+    ----------
+    plant : plant
+        Square plant without direct feedthrough whose relative degrees add up to ``n``
+        (no zero dynamics), e.g. the 2-DOF stage.
+
+    Returns
+    -------
+    control.StateSpace
+        ``K(s)``: inputs ``v[i]``, outputs the plant's input names.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        For a non-square plant, direct feedthrough, a singular decoupling matrix or zero
+        dynamics (``sum r_i < n``).
+    """
+    model = as_plant(plant)
+    A, B, C, D = plant_matrices(model)
+    n, m = B.shape
+    if C.shape[0] != m:
+        raise UnsupportedPlantError(
+            f"the precompensator needs a square plant, got {C.shape[0]}x{m}"
+        )
+    if np.any(D != 0.0):
+        raise UnsupportedPlantError("the precompensator needs a plant without direct feedthrough")
+    degrees = relative_degrees(model, rtol=rtol)
+    if degrees.sum() != n:
+        raise UnsupportedPlantError(
+            f"relative degrees {tuple(degrees)} add up to {degrees.sum()}, not n = {n}: the "
+            "plant has zero dynamics, so P^-1 diag(P) is not realized this way"
+        )
+    decoupling = np.vstack(
+        [C[i] @ np.linalg.matrix_power(A, r - 1) @ B for i, r in enumerate(degrees)]
+    )
+    if np.linalg.cond(decoupling) > 1.0 / (rtol * 1e-2):
+        raise UnsupportedPlantError("the decoupling matrix [c_i A^(r_i-1) B] is singular")
+    omega = np.vstack(
+        [C[i] @ np.linalg.matrix_power(A, k) for i, r in enumerate(degrees) for k in range(r)]
+    )
+    highest = np.vstack([C[i] @ np.linalg.matrix_power(A, r) for i, r in enumerate(degrees)])
+    # The g_ii realizations (A, b_i, c_i), stacked block-diagonally: state xi of size m n.
+    A_k = np.kron(np.eye(m), A)
+    B_k = np.zeros((m * n, m))
+    for i in range(m):
+        B_k[i * n : (i + 1) * n, i] = B[:, i]
+    # W = M_w xi (derivatives below r_i), w^(r) = M_r xi + N_r v
+    M_w = np.zeros((n, m * n))
+    M_r = np.zeros((m, m * n))
+    N_r = np.zeros((m, m))
+    row = 0
+    for i, r in enumerate(degrees):
+        block = slice(i * n, (i + 1) * n)
+        for k in range(r):
+            M_w[row, block] = C[i] @ np.linalg.matrix_power(A, k)
+            row += 1
+        M_r[i, block] = C[i] @ np.linalg.matrix_power(A, r)
+        N_r[i, i] = C[i] @ np.linalg.matrix_power(A, r - 1) @ B[:, i]
+    # u = Lambda^-1 (M_r xi + N_r v - R Omega^-1 M_w xi): solves, no explicit inverses
+    state_part = M_r - highest @ np.linalg.solve(omega, M_w)
+    C_k = np.linalg.solve(decoupling, state_part)
+    D_k = np.linalg.solve(decoupling, N_r)
+    return control.ss(
+        A_k,
+        B_k,
+        C_k,
+        D_k,
+        inputs=[f"v[{i}]" for i in range(m)],
+        outputs=model.input_labels,
+        name="precompensator",
+    )
+
+
+def combine_signals(signals: Sequence[FeedforwardSignal], *, input_names=None) -> FeedforwardSignal:
+    """Put single-axis signals side by side on one ``T_u`` grid.
+
+    Each signal is zero before its start and holds its last value after its end (a
+    stage held at its final position needs a constant input). All must share ``T_u`` and a
+    common grid ``t0 + k T_u``.
+    """
+    signals = list(signals)
+    T_u = signals[0].T_u
+    for signal in signals:
+        if abs(signal.T_u - T_u) > 1e-12 * T_u:
+            raise DimensionError("signals to combine must share T_u")
+    origin = min(signal.start for signal in signals)
+    offsets = [round((signal.start - origin) / T_u) for signal in signals]
+    length = max(offset + signal.n_samples for offset, signal in zip(offsets, signals, strict=True))
+    columns = []
+    for offset, signal in zip(offsets, signals, strict=True):
+        column = np.zeros((length, signal.n_inputs))
+        column[offset : offset + signal.n_samples] = signal.values
+        column[offset + signal.n_samples :] = signal.values[-1]
+        columns.append(column)
+    frames = int(np.lcm.reduce([signal.samples_per_frame for signal in signals]))
+    if input_names is None:
+        input_names = [name for signal in signals for name in signal.input_names]
+    return FeedforwardSignal.from_array(
+        np.hstack(columns),
+        T_u=T_u,
+        t0=origin,
+        samples_per_frame=frames if length % frames == 0 else 1,
+        input_names=input_names,
+    )
+
+
+def _axis_reference(reference: Reference, axis: int) -> Reference:
+    return Reference(
+        reference.breakpoints,
+        reference.coefficients[:, :, axis : axis + 1],
+        names=[reference.names[axis]],
+    )
+
+
+def decoupled_feedforward(
+    nominal_models: Sequence,
+    reference: Reference,
+    *,
+    T_u: float,
+    duration: float,
+    input_names: Sequence[str] | None = None,
+) -> FeedforwardSignal:
+    """Conventional method 1: a SISO multirate feedforward per axis on its nominal model.
+
+    Axis ``i`` drives input ``i`` from output ``i``'s reference through the SISO perfect
+    tracking controller of ``nominal_models[i]`` (eqs. 27-35 on G_2); the couplings of the
+    real plant are ignored.
+
+    Parameters
+    ----------
+    nominal_models : sequence of SISO plants
+        One per axis (``TwoDofStage().siso_nominal()``).
+    reference : Reference
+        One output per axis.
+    T_u : float
+        Hold period in s.
+    duration : float
+        Length of the feedforward after the reference starts, s.
+    input_names : sequence of str, optional
+        Names of the plant inputs; the nominal models' input names by default.
+    """
+    T_u = positive_scalar(T_u, "T_u", unit="s")
+    models = [as_plant(model) for model in nominal_models]
+    if len(models) != reference.n_outputs:
+        raise DimensionError(
+            f"{len(models)} nominal models for a reference with {reference.n_outputs} outputs"
+        )
+    signals = []
+    for axis, model in enumerate(models):
+        if model.ninputs != 1 or model.noutputs != 1:
+            raise DimensionError(
+                f"nominal model {axis} must be SISO, got {model.noutputs}x{model.ninputs}"
+            )
+        trajectory = state_trajectory(model, _axis_reference(reference, axis))
+        design = MultirateFeedforward(model, T_u=T_u)
+        signals.append(design.input(trajectory, duration=duration))
+    names = input_names if input_names is not None else [m.input_labels[0] for m in models]
+    return combine_signals(signals, input_names=names)
+
+
+def precompensated_feedforward(
+    plant,
+    nominal_models: Sequence,
+    reference: Reference,
+    *,
+    T_u: float,
+    duration: float,
+) -> FeedforwardSignal:
+    """Conventional method 2: SISO multirate feedforward through a Tustin precompensator.
+
+    The continuous precompensator :func:`decoupling_precompensator` of ``plant`` is
+    discretized by the bilinear (Tustin) transform at ``T_u`` and driven by method 1's
+    signal; its output, sampled every ``T_u``, is the plant input. Tustin does not preserve
+    the zero-order-hold behaviour, so perfect tracking is lost (the paper's point).
+    """
+    model = as_plant(plant)
+    T_u = positive_scalar(T_u, "T_u", unit="s")
+    siso = decoupled_feedforward(nominal_models, reference, T_u=T_u, duration=duration)
+    if siso.n_inputs != model.ninputs:
+        raise DimensionError(f"{siso.n_inputs} axes for a plant with {model.ninputs} inputs")
+    K = decoupling_precompensator(model)
+    A_d, B_d, C_d, D_d, _ = scipy.signal.cont2discrete(
+        (np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D)), T_u, method="bilinear"
+    )
+    states = propagate(A_d, B_d, np.asarray(siso.values), np.zeros(A_d.shape[0]))
+    values = states[:-1] @ C_d.T + np.asarray(siso.values) @ D_d.T
+    return FeedforwardSignal.from_array(
+        values,
+        T_u=T_u,
+        t0=siso.start,
+        samples_per_frame=siso.samples_per_frame,
+        input_names=model.input_labels,
+    )
