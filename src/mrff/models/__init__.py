@@ -2,3 +2,5 @@
 
 from mrff.models.two_dof import TwoDofStage
 from mrff.models.two_dof import mass_spring_damper_plant
+from mrff.models.six_dof import SixDofStage
+from mrff.models.non_collocated import NonCollocatedStage
