@@ -358,6 +358,8 @@ class StateTrajectory:
         if derivative == 0:
             result[piece < 0] = self._x_initial
             result[piece == last] = self._x_final
+        if not (self._h.shape[1] or self._a.shape[1]):
+            return result  # no zero dynamics: x_d is the polynomial part alone
         active = t >= self.start
         order = np.argsort(piece, kind="stable")
         sorted_piece = piece[order]
