@@ -20,6 +20,7 @@ __all__ = ["main"]
 # that ``mrff --help`` stays fast and a broken leaf cannot break the others.
 COMMANDS: dict[str, tuple[str, str]] = {
     "model": ("mrff._cli_model", "print the paper's 2-DOF stage model (Table I, eqs. 50-52)"),
+    "design": ("mrff._cli_design", "design a verified multirate feedforward for a plant file"),
 }
 
 

@@ -1,0 +1,321 @@
+"""``mrff design``: multirate feedforward for a user's plant, verified, written as tables.
+
+The steps: read the plant (and reference, options) from a file, build the state trajectory
+and the multirate feedforward, simulate the plant exactly with the feedforward, print the
+tracking errors, and only then write the tables (all formats at once, all or nothing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mrff.errors import FrameError, ParameterError
+
+FORMATS = ("csv", "npz", "mat", "h")
+DEFAULT_TOLERANCE = 1e-9
+INTERSAMPLE_POINTS = 8
+
+
+def _indices(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(part) for part in text.replace(" ", "").split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"indices must be comma-separated integers such as 2,2, got {text!r}"
+        ) from None
+    return values
+
+
+def _formats(text: str) -> tuple[str, ...]:
+    chosen = tuple(part.strip().lower().lstrip(".") for part in text.split(",") if part.strip())
+    unknown = [part for part in chosen if part not in FORMATS]
+    if unknown or not chosen:
+        raise argparse.ArgumentTypeError(
+            f"unknown format(s) {', '.join(unknown) or '(none)'}; choose from {','.join(FORMATS)}"
+        )
+    return tuple(dict.fromkeys(chosen))
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "plant_file",
+        metavar="PLANT_FILE",
+        help="plant as .toml ([plant], optional [reference] and [design] tables), .npz or "
+        ".mat holding A, B, C (see docs/file-formats.md)",
+    )
+    parser.add_argument(
+        "--reference",
+        metavar="FILE.csv",
+        help="knot table of the reference (overrides the TOML's [reference])",
+    )
+    parser.add_argument(
+        "--T-u", dest="T_u", type=float, metavar="SECONDS", help="input hold period T_u in s"
+    )
+    parser.add_argument(
+        "--indices",
+        type=_indices,
+        metavar="S1,S2,...",
+        help="controllability indices (sigma_1, ..., sigma_m); default: the admissible "
+        "choice with the smallest condition number of the lifted B",
+    )
+    parser.add_argument(
+        "--duration",
+        type=float,
+        metavar="SECONDS",
+        help="span after the reference start to design and verify, rounded up to whole "
+        "frames (default: [design] duration, else twice the reference's length)",
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--out", metavar="PREFIX", help="write PREFIX.csv, PREFIX.npz, ... (default ./<stem>_ff)"
+    )
+    where.add_argument("--out-dir", metavar="DIR", help="write DIR/<plant file stem>_ff.*")
+    parser.add_argument(
+        "--format",
+        dest="formats",
+        type=_formats,
+        default=FORMATS,
+        metavar="LIST",
+        help=f"comma-separated table formats out of {','.join(FORMATS)} (default: all)",
+    )
+    parser.add_argument(
+        "--name", default="u_ff", help="MATLAB variable / C identifier prefix (default u_ff)"
+    )
+    parser.add_argument(
+        "--realization",
+        choices=("plant", "balanced"),
+        default="plant",
+        help="design in the file's coordinates or in the balanced realization (better "
+        "conditioned); the simulation always uses the file's",
+    )
+    parser.add_argument(
+        "--tolerance",
+        type=float,
+        default=DEFAULT_TOLERANCE,
+        metavar="RTOL",
+        help="largest frame-instant error, relative to each output's move, that counts as "
+        f"perfect tracking (default {DEFAULT_TOLERANCE:g}); above it nothing is written",
+    )
+
+
+@dataclass(frozen=True)
+class DesignOutcome:
+    """What ``mrff design`` computed (used by :func:`run` and by the tests)."""
+
+    plant: object
+    reference: object
+    feedforward: object
+    signal: object
+    simulation: object
+    errors: object
+    move: np.ndarray  # (p,) move size of each output: max |y_d(t) - y_d(start)|
+    input_units: tuple[str, ...] | None
+    output_units: tuple[str, ...] | None
+    warnings: tuple[str, ...]
+
+    @property
+    def relative_frame_errors(self) -> np.ndarray:
+        return np.asarray(self.errors.frame) / self.move
+
+
+def design(arguments: argparse.Namespace) -> DesignOutcome:
+    """Read, design and verify; writes nothing."""
+    from mrff._validate import positive_scalar
+    from mrff.files import check_reference_outputs, read_design_file, read_reference_csv
+    from mrff.multirate import MultirateFeedforward
+    from mrff.plant import balanced_realization
+    from mrff.simulate import simulate, tracking_errors
+    from mrff.state_trajectory import state_trajectory
+
+    source = read_design_file(arguments.plant_file)
+    plant = source.plant
+    if arguments.reference is not None:
+        reference = read_reference_csv(arguments.reference)
+        check_reference_outputs(reference, plant.output_labels, source=arguments.reference)
+    elif source.reference is not None:
+        reference = source.reference
+    else:
+        raise ParameterError(
+            f"{source.path} gives no reference: pass --reference FILE.csv or add a "
+            "[reference] table to a TOML plant file"
+        )
+    T_u = arguments.T_u if arguments.T_u is not None else source.T_u
+    if T_u is None:
+        raise ParameterError(
+            "T_u is not given: pass --T-u SECONDS or set T_u in the TOML's [design] table"
+        )
+    T_u = positive_scalar(T_u, "--T-u", unit="s")
+    indices = arguments.indices if arguments.indices is not None else source.indices
+    duration = arguments.duration if arguments.duration is not None else source.duration
+    if duration is None:
+        duration = 2.0 * (reference.end - reference.start)
+    duration = positive_scalar(duration, "--duration", unit="s")
+    if duration < reference.end - reference.start:
+        raise ParameterError(
+            f"--duration {duration:g} s is shorter than the reference "
+            f"({reference.end - reference.start:g} s); the move would not be completed"
+        )
+    tolerance = positive_scalar(arguments.tolerance, "--tolerance")
+
+    design_plant = plant
+    if arguments.realization == "balanced":
+        design_plant = balanced_realization(plant).plant
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        trajectory = state_trajectory(design_plant, reference)
+        feedforward = MultirateFeedforward(design_plant, T_u=T_u, indices=indices)
+        signal = feedforward.input(trajectory, duration=duration)
+    messages = tuple(str(warning.message) for warning in caught)
+    # verify in the file's own realization, at every T_u and between samples
+    simulation = simulate(plant, signal, intersample=INTERSAMPLE_POINTS)
+    errors = tracking_errors(simulation, reference)
+    desired = reference(simulation.times)
+    move = np.abs(desired - np.asarray(reference.initial_value)[None, :]).max(axis=0)
+    fallback = move.max() if move.max() > 0.0 else 1.0
+    move = np.where(move > 0.0, move, fallback)
+    outcome = DesignOutcome(
+        plant=plant,
+        reference=reference,
+        feedforward=feedforward,
+        signal=signal,
+        simulation=simulation,
+        errors=errors,
+        move=move,
+        input_units=source.input_units,
+        output_units=source.output_units,
+        warnings=messages,
+    )
+    outcome_tolerance = float(np.max(outcome.relative_frame_errors))
+    if not math.isfinite(outcome_tolerance) or outcome_tolerance > tolerance:
+        _print_summary(outcome, arguments)
+        raise FrameError(
+            f"verification failed: the largest frame-instant error is "
+            f"{outcome_tolerance:.3g} of the move, above --tolerance {tolerance:g}; "
+            "no file was written (try --realization balanced or other --indices)"
+        )
+    return outcome
+
+
+def _with_unit(name: str, units, index: int) -> str:
+    return f"{name} [{units[index]}]" if units else name
+
+
+def _seconds(value: float) -> str:
+    if value == 0.0:
+        return "0 s"
+    if abs(value) < 1e-3:
+        return f"{value * 1e6:.6g} us"
+    if abs(value) < 1.0:
+        return f"{value * 1e3:.6g} ms"
+    return f"{value:.6g} s"
+
+
+def _print_summary(outcome: DesignOutcome, arguments: argparse.Namespace) -> None:
+    from mrff.plant import invariant_zeros
+
+    plant, ff, signal, errors = outcome.plant, outcome.feedforward, outcome.signal, outcome.errors
+    inputs = ", ".join(
+        _with_unit(name, outcome.input_units, i) for i, name in enumerate(plant.input_labels)
+    )
+    outputs = ", ".join(
+        _with_unit(name, outcome.output_units, i) for i, name in enumerate(plant.output_labels)
+    )
+    print(f"plant {plant.name} from {arguments.plant_file}: {plant.nstates} states")
+    print(f"  inputs:  {inputs}")
+    print(f"  outputs: {outputs}")
+    poles = np.linalg.eigvals(np.asarray(plant.A))
+    print(f"  slowest / fastest pole: {np.abs(poles).min():.4g} / {np.abs(poles).max():.4g} rad/s")
+    zeros = invariant_zeros(plant)
+    if zeros.size:
+        shown = ", ".join(f"{z:.4g}" for z in zeros)
+        unstable = int(np.sum(zeros.real > 0.0))
+        print(f"  invariant zeros (rad/s): {shown} ({unstable} unstable)")
+    else:
+        print("  invariant zeros: none")
+    reference = outcome.reference
+    print(
+        f"reference: {reference.n_outputs} output(s), {reference.breakpoints.size - 1} "
+        f"piece(s) of degree {reference.degree} on [{_seconds(reference.start)}, "
+        f"{_seconds(reference.end)}]"
+    )
+    print(
+        f"design ({arguments.realization} coordinates): T_u = {_seconds(ff.T_u)}, indices "
+        f"{ff.indices}, N = {ff.samples_per_frame}, T_f = {_seconds(ff.T_f)}, condition "
+        f"number of the lifted B = {ff.condition_number:.3g}"
+    )
+    for message in outcome.warnings:
+        print(f"  warning: {' '.join(message.split())}")
+    peaks = np.abs(np.asarray(signal.values)).max(axis=0)
+    peak_text = ", ".join(
+        f"{name} {peaks[i]:.4g}" + (f" {outcome.input_units[i]}" if outcome.input_units else "")
+        for i, name in enumerate(signal.input_names)
+    )
+    print(
+        f"feedforward: {signal.n_samples} samples of {signal.n_inputs} input(s) from "
+        f"{_seconds(signal.start)} to {_seconds(signal.end)}; peak |u|: {peak_text}"
+    )
+    print(
+        f"verification: exact sampled-data simulation in the file's realization, "
+        f"{INTERSAMPLE_POINTS} points inside each T_u; max |y_d - y| (relative to the move):"
+    )
+    print(f"  {'output':<12} {'move':>12} {'frame':>24} {'sample':>24} {'intersample':>24}")
+    for j, name in enumerate(errors.output_names):
+        unit = f" {outcome.output_units[j]}" if outcome.output_units else ""
+        cells = []
+        for values in (errors.frame, errors.sample, errors.intersample):
+            cells.append(f"{values[j]:.3g}{unit} ({values[j] / outcome.move[j]:.2g})")
+        print(
+            f"  {name:<12} {outcome.move[j]:>10.4g}{unit:<2} " + " ".join(f"{c:>24}" for c in cells)
+        )
+    print(f"max relative frame error: {np.max(outcome.relative_frame_errors):.3g}")
+
+
+def output_paths(arguments: argparse.Namespace) -> list[Path]:
+    stem = Path(arguments.plant_file).stem + "_ff"
+    if arguments.out is not None:
+        prefix = Path(arguments.out)
+    elif arguments.out_dir is not None:
+        prefix = Path(arguments.out_dir) / stem
+    else:
+        prefix = Path(stem)
+    return [prefix.with_name(f"{prefix.name}.{extension}") for extension in arguments.formats]
+
+
+def run(arguments: argparse.Namespace) -> int:
+    from mrff.files import write_feedforward_tables
+
+    paths = output_paths(arguments)
+    if not arguments.name.isidentifier():
+        raise ParameterError(f"--name must be an identifier such as u_ff, got {arguments.name!r}")
+    outcome = design(arguments)
+    _print_summary(outcome, arguments)
+    # create missing folders only now, and remove them again if writing fails
+    created: list[Path] = []
+    folder = paths[0].parent
+    for parent in [folder, *folder.parents][::-1]:
+        if not parent.exists():
+            parent.mkdir()
+            created.append(parent)
+    try:
+        written = write_feedforward_tables(
+            paths, outcome.signal, input_units=outcome.input_units, name=arguments.name
+        )
+    except BaseException:
+        for parent in reversed(created):
+            try:
+                parent.rmdir()
+            except OSError:
+                break
+        raise
+    print("wrote:")
+    for path in written:
+        print(f"  {path}")
+    sys.stdout.flush()
+    return 0
