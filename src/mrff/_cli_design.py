@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 import warnings
 from dataclasses import dataclass
@@ -292,27 +293,37 @@ def run(arguments: argparse.Namespace) -> int:
     from mrff.files import write_feedforward_tables
 
     paths = output_paths(arguments)
-    if not arguments.name.isidentifier():
-        raise ParameterError(f"--name must be an identifier such as u_ff, got {arguments.name!r}")
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", arguments.name):
+        raise ParameterError(
+            f"--name must be a C/MATLAB identifier such as u_ff, got {arguments.name!r}"
+        )
     outcome = design(arguments)
     _print_summary(outcome, arguments)
     # create missing folders only now, and remove them again if writing fails
     created: list[Path] = []
     folder = paths[0].parent
-    for parent in [folder, *folder.parents][::-1]:
-        if not parent.exists():
-            parent.mkdir()
-            created.append(parent)
     try:
+        for parent in [folder, *folder.parents][::-1]:
+            if not parent.exists():
+                parent.mkdir()
+                created.append(parent)
         written = write_feedforward_tables(
             paths, outcome.signal, input_units=outcome.input_units, name=arguments.name
         )
-    except BaseException:
+    except BaseException as error:
         for parent in reversed(created):
             try:
                 parent.rmdir()
             except OSError:
                 break
+        if isinstance(error, OSError):
+            detail = error.strerror or str(error)
+            where = error.filename or paths[0].parent
+            print(
+                f"mrff design: error: cannot write {where}: {detail}; nothing was written",
+                file=sys.stderr,
+            )
+            return 1
         raise
     print("wrote:")
     for path in written:

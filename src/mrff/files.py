@@ -402,6 +402,8 @@ def check_reference_outputs(reference: Reference, outputs: Sequence[str], *, sou
 
 
 def _read_npz(path: Path) -> dict:
+    if not zipfile.is_zipfile(path):
+        raise _fail(path, "not a readable .npz archive (not a zip file); save it with np.savez")
     try:
         with np.load(path, allow_pickle=False) as archive:
             return {key: archive[key] for key in archive.files}
@@ -420,8 +422,8 @@ def _read_mat(path: Path) -> dict:
         contents = scipy.io.loadmat(path, squeeze_me=False, chars_as_strings=True)
     except NotImplementedError as error:  # v7.3 (HDF5) files
         raise _fail(path, "is a MATLAB v7.3 (HDF5) file; save it with save(..., '-v7')") from error
-    except (ValueError, TypeError, OSError) as error:
-        raise _fail(path, f"not a readable MATLAB .mat file ({error})") from error
+    except Exception as error:  # scipy raises many types (IndexError, ...) on garbage
+        raise _fail(path, f"not a readable MATLAB .mat file ({error!r})") from error
     entries = {key: value for key, value in contents.items() if not key.startswith("__")}
     for key in ("name",):
         if key in entries and isinstance(entries[key], np.ndarray):
@@ -520,8 +522,8 @@ def write_reference_csv(path, reference: Reference, *, derivatives: int | None =
     reference : Reference
         The reference; its break points become the knots.
     derivatives : int, optional
-        Derivative columns ``r`` per output, by default the least with ``2 r + 1`` at least
-        the reference's degree.
+        Derivative columns ``r`` for every output; by default, for each output, the least
+        ``r`` with ``2 r + 1`` at least the degree of that output's pieces.
 
     Returns
     -------
@@ -530,35 +532,44 @@ def write_reference_csv(path, reference: Reference, *, derivatives: int | None =
     Raises
     ------
     ParameterError
-        If ``2 r + 1`` is below the degree, or a derivative up to ``r`` jumps at a break
-        point: the table could not reproduce the reference exactly.
+        If ``2 r + 1`` is below an output's degree, or a derivative up to ``r`` jumps at a
+        break point: the table could not reproduce the reference exactly.
     """
     path = Path(path)
     _extension(path, (".csv",), "reference knot table")
-    degree = reference.degree
-    needed = max(0, math.ceil((degree - 1) / 2))
-    r = needed if derivatives is None else int(derivatives)
-    if r < needed:
-        raise ParameterError(
-            f"derivatives={r} columns cannot represent degree {degree} pieces exactly; "
-            f"use at least {needed}"
-        )
-    interior = reference.continuity[1:-1]
-    if interior.size and np.any(interior < r):
-        raise ParameterError(
-            f"the reference is only C^{int(interior.min())} at a break point; a knot table "
-            f"with {r} derivatives needs C^{r} there"
-        )
+    coefficients = np.asarray(reference.coefficients)  # (degree + 1, pieces, p)
+    used = np.any(coefficients != 0.0, axis=1)  # (degree + 1, p): powers in use, highest first
+    degrees = np.where(used.any(axis=0), reference.degree - np.argmax(used, axis=0), 0)
+    needed = np.maximum(0, np.ceil((degrees - 1) / 2).astype(int))  # per output
+    if derivatives is None:
+        orders = needed
+    else:
+        orders = np.full(reference.n_outputs, int(derivatives))
+        if np.any(orders < needed):
+            j = int(np.argmax(orders < needed))
+            raise ParameterError(
+                f"derivatives={int(derivatives)} columns cannot represent the degree "
+                f"{degrees[j]} pieces of output {reference.names[j]!r} exactly; use at least "
+                f"{needed[j]}"
+            )
+    interior = np.asarray(reference.continuity)[1:-1]  # (knots - 2, p)
+    for j, r in enumerate(orders):
+        if interior.size and np.any(interior[:, j] < r):
+            raise ParameterError(
+                f"output {reference.names[j]!r} is only C^{int(interior[:, j].min())} at a "
+                f"break point; a knot table with {r} derivatives needs C^{r} there"
+            )
     knots = reference.breakpoints
-    columns = [reference.derivatives_at(t, r + 1, side="right") for t in knots[:-1]]
-    columns.append(reference.derivatives_at(float(knots[-1]), r + 1, side="left"))
-    values = np.stack(columns)  # (knots, r + 1, p)
+    count = int(orders.max()) + 1
+    columns = [reference.derivatives_at(t, count, side="right") for t in knots[:-1]]
+    columns.append(reference.derivatives_at(float(knots[-1]), count, side="left"))
+    values = np.stack(columns)  # (knots, count, p)
     header = ["t"]
-    for name in reference.names:
-        header += [name] + [f"{name}:d{k}" for k in range(1, r + 1)]
-    body = np.concatenate(
-        [knots[:, None], values.transpose(0, 2, 1).reshape(knots.size, -1)], axis=1
-    )
+    blocks = [knots[:, None]]
+    for j, name in enumerate(reference.names):
+        header += [name] + [f"{name}:d{k}" for k in range(1, orders[j] + 1)]
+        blocks.append(values[:, : orders[j] + 1, j])
+    body = np.concatenate(blocks, axis=1)
     text = io.StringIO()
     text.write("# mrff reference knot table: value and derivatives of each output at knots\n")
     writer = csv.writer(text, lineterminator="\n")
