@@ -19,10 +19,10 @@ __all__ = ["NonCollocatedStage"]
 class NonCollocatedStage:
     """A stage translating in ``x`` and pitching about ``y``, driven low and measured high, SI.
 
-    The force ``f_x`` acts at height ``L_fx`` below the centre of gravity (CoG) and the
-    position ``x_m`` is measured at height ``L_m`` above it, on opposite sides of the centre
-    of percussion: a push first tilts the stage so that the measured point starts the wrong
-    way. The transfer function ``x_m / f_x`` then has a real zero in the right half plane.
+    The force ``f_x`` acts low, below the centre of gravity (CoG), and the position ``x_m``
+    is measured high, above it, on opposite sides of the centre of percussion: a push first
+    tilts the stage so that the measured point starts the wrong way. The transfer function
+    ``x_m / f_x`` then has a real zero in the right half plane.
 
     Attributes
     ----------
@@ -64,18 +64,21 @@ class NonCollocatedStage:
         n_0 = K_thetay - M_x L_g g + L_fx L_m K_x
 
     and ``det P = M_x J_thetay s^4 + ...``. Its zeros are the roots of the numerator
-    (:attr:`zeros`). There is a right-half-plane zero when any ``n_k`` is negative:
+    (:attr:`zeros`). By Routh-Hurwitz, the number of right-half-plane zeros is the number
+    of sign changes in ``(n_2, n_1, n_0)``. Lowering the sensor from the defaults:
 
-    * ``n_2 < 0``: the points lie on opposite sides of the CoG with ``(L_g - L_fx)(L_m -
-      L_g) > J_thetay / M_x``, i.e. beyond each other's centre of percussion. The zeros
-      are real, one in each half plane (the default);
-    * ``n_1 < 0`` with ``n_2, n_0 > 0``: a complex pair in the right half plane
-      (``L_fx L_m < -C_thetay / C_x``);
-    * ``n_0 < 0``: a real zero at low frequency (a very large ``-L_fx L_m``).
+    * ``n_2 < 0 < n_0``, ``n_1 < 0``: the points lie on opposite sides of the CoG with
+      ``(L_g - L_fx)(L_m - L_g) > J_thetay / M_x``, beyond each other's centre of
+      percussion. One real zero in each half plane (the default);
+    * ``n_2 = 0``: the relative degree is 3, the stable zero has left through infinity;
+    * ``n_2 > 0 > n_1``: it has come back at ``+infinity``: two unstable real zeros, which
+      meet and become an unstable complex pair;
+    * ``n_1 = 0`` (``L_fx L_m = -C_thetay / C_x``): the pair crosses the imaginary axis;
+    * all ``n_k > 0``: a stable, lightly damped pair (an antiresonance), e.g. with the
+      sensor at the actuation height (collocated) or Table I's ``L_m``.
 
-    Moving the sensor towards the actuation point (e.g. ``L_m = L_fx``, collocated) makes
-    every ``n_k`` positive and the zeros stable. When ``n_2 = 0`` the relative degree is 3
-    and one zero is at infinity.
+    ``n_0 < 0`` (a very large ``-L_fx L_m K_x``) gives an unstable real zero at low
+    frequency.
 
     The defaults are Table I's values for the fine stage with a tall stage's geometry:
     the force 20 cm below the CoR and the sensor 10 cm above it. The zeros are then about
