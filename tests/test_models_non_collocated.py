@@ -256,3 +256,14 @@ def test_two_axis_without_product_of_inertia_is_two_planes():
 def test_impossible_parameters(changes, error, match):
     with pytest.raises(error, match=match):
         NonCollocatedStage(**changes)
+
+
+def test_docstring_examples():
+    import doctest
+
+    import mrff.models.non_collocated
+    import mrff.models.six_dof
+
+    for module in (mrff.models.non_collocated, mrff.models.six_dof):
+        result = doctest.testmod(module)
+        assert result.attempted > 0 and result.failed == 0, module.__name__

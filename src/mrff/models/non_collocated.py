@@ -83,6 +83,14 @@ class NonCollocatedStage:
     The defaults are Table I's values for the fine stage with a tall stage's geometry:
     the force 20 cm below the CoR and the sensor 10 cm above it. The zeros are then about
     ``+177`` and ``-289`` rad/s (28 Hz and 46 Hz); the poles are stable (4.9 Hz and 17.4 Hz).
+
+    Examples
+    --------
+    >>> stage = NonCollocatedStage()
+    >>> [round(float(z.real), 1) for z in stage.zeros]
+    [-289.1, 177.4]
+    >>> NonCollocatedStage(L_m=stage.L_fx).is_minimum_phase  # collocated sensor
+    True
     """
 
     M_x: float = 5.4
