@@ -22,5 +22,12 @@ from mrff.simulate import simulate
 from mrff.simulate import tracking_errors
 from mrff.state_trajectory import StateTrajectory
 from mrff.state_trajectory import state_trajectory
+from mrff.files import read_design_file
+from mrff.files import read_feedforward
+from mrff.files import read_plant
+from mrff.files import read_reference_csv
+from mrff.files import write_feedforward
+from mrff.files import write_feedforward_tables
+from mrff.files import write_reference_csv
 
 __version__ = "0.1.0"

@@ -120,6 +120,7 @@ class DesignOutcome:
     input_units: tuple[str, ...] | None
     output_units: tuple[str, ...] | None
     warnings: tuple[str, ...]
+    admissible: tuple = ()  # IndexChoice list when the indices were chosen automatically
 
     @property
     def relative_frame_errors(self) -> np.ndarray:
@@ -130,7 +131,7 @@ def design(arguments: argparse.Namespace) -> DesignOutcome:
     """Read, design and verify; writes nothing."""
     from mrff._validate import positive_scalar
     from mrff.files import check_reference_outputs, read_design_file, read_reference_csv
-    from mrff.multirate import MultirateFeedforward
+    from mrff.multirate import MultirateFeedforward, admissible_indices
     from mrff.plant import balanced_realization
     from mrff.simulate import simulate, tracking_errors
     from mrff.state_trajectory import state_trajectory
@@ -172,6 +173,7 @@ def design(arguments: argparse.Namespace) -> DesignOutcome:
         warnings.simplefilter("always")
         trajectory = state_trajectory(design_plant, reference)
         feedforward = MultirateFeedforward(design_plant, T_u=T_u, indices=indices)
+        admissible = () if indices is not None else tuple(admissible_indices(design_plant, T_u=T_u))
         signal = feedforward.input(trajectory, duration=duration)
     messages = tuple(str(warning.message) for warning in caught)
     # verify in the file's own realization, at every T_u and between samples
@@ -192,6 +194,7 @@ def design(arguments: argparse.Namespace) -> DesignOutcome:
         input_units=source.input_units,
         output_units=source.output_units,
         warnings=messages,
+        admissible=admissible,
     )
     outcome_tolerance = float(np.max(outcome.relative_frame_errors))
     if not math.isfinite(outcome_tolerance) or outcome_tolerance > tolerance:
@@ -251,6 +254,9 @@ def _print_summary(outcome: DesignOutcome, arguments: argparse.Namespace) -> Non
         f"{ff.indices}, N = {ff.samples_per_frame}, T_f = {_seconds(ff.T_f)}, condition "
         f"number of the lifted B = {ff.condition_number:.3g}"
     )
+    if outcome.admissible:
+        shown = ", ".join(f"{c.indices} {c.condition_number:.2g}" for c in outcome.admissible)
+        print(f"  admissible indices (condition number), best first: {shown}")
     for message in outcome.warnings:
         print(f"  warning: {' '.join(message.split())}")
     peaks = np.abs(np.asarray(signal.values)).max(axis=0)
@@ -266,15 +272,19 @@ def _print_summary(outcome: DesignOutcome, arguments: argparse.Namespace) -> Non
         f"verification: exact sampled-data simulation in the file's realization, "
         f"{INTERSAMPLE_POINTS} points inside each T_u; max |y_d - y| (relative to the move):"
     )
-    print(f"  {'output':<12} {'move':>12} {'frame':>24} {'sample':>24} {'intersample':>24}")
+    rows = [["output", "move", "frame", "sample", "intersample"]]
     for j, name in enumerate(errors.output_names):
         unit = f" {outcome.output_units[j]}" if outcome.output_units else ""
-        cells = []
+        row = [name, f"{outcome.move[j]:.4g}{unit}"]
         for values in (errors.frame, errors.sample, errors.intersample):
-            cells.append(f"{values[j]:.3g}{unit} ({values[j] / outcome.move[j]:.2g})")
-        print(
-            f"  {name:<12} {outcome.move[j]:>10.4g}{unit:<2} " + " ".join(f"{c:>24}" for c in cells)
-        )
+            row.append(f"{values[j]:.3g}{unit} ({values[j] / outcome.move[j]:.2g})")
+        rows.append(row)
+    widths = [max(len(row[c]) for row in rows) for c in range(len(rows[0]))]
+    for row in rows:
+        cells = [row[0].ljust(widths[0])] + [
+            cell.rjust(widths[c + 1]) for c, cell in enumerate(row[1:])
+        ]
+        print("  " + "   ".join(cells))
     print(f"max relative frame error: {np.max(outcome.relative_frame_errors):.3g}")
 
 

@@ -1,0 +1,233 @@
+"""End-to-end tests of ``mrff design`` through the CLI entry point."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.io
+
+import mrff.files as files
+from mrff.cli import main
+from mrff.files import read_feedforward, read_reference_csv
+from mrff.models import TwoDofStage
+from mrff.plant import balanced_realization
+from mrff.reference import point_to_point
+from mrff.simulate import simulate, tracking_errors
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+STAGE = str(EXAMPLES / "stage.toml")
+STROKE = 1e-4
+
+
+def _relative_frame_error(out: str) -> float:
+    match = re.search(r"max relative frame error: (\S+)", out)
+    assert match, out
+    return float(match.group(1))
+
+
+@pytest.fixture(scope="module")
+def stage_run(tmp_path_factory):
+    """One run of ``mrff design examples/stage.toml --out-dir DIR``, shared by the checks."""
+    folder = tmp_path_factory.mktemp("design") / "tables"
+    stdout = io.StringIO()
+    with contextlib.redirect_stdout(stdout):
+        code = main(["design", STAGE, "--out-dir", str(folder)])
+    return code, stdout.getvalue(), folder
+
+
+def test_stage_design_end_to_end(stage_run):
+    code, out, folder = stage_run
+    assert code == 0
+    names = sorted(path.name for path in folder.iterdir())
+    assert names == ["stage_ff.csv", "stage_ff.h", "stage_ff.mat", "stage_ff.npz"]
+    assert _relative_frame_error(out) < 1e-12
+    for text in ("indices (2, 2)", "T_u = 200 us", "T_f = 400 us", "condition number", "x_m"):
+        assert text in out
+    assert re.search(r"f_x \[N\], tau_y \[N m\]", out)
+    assert "wrote:" in out and "stage_ff.mat" in out
+
+
+@pytest.mark.parametrize("extension", ["csv", "npz", "mat"])
+def test_written_tables_reproduce_perfect_tracking(stage_run, extension):
+    # read the table back and simulate it in another realization (balanced coordinates)
+    _, _, folder = stage_run
+    signal = read_feedforward(folder / f"stage_ff.{extension}", T_u=2e-4)
+    assert signal.n_samples == 200 and signal.times[0] == 0.0
+    plant = balanced_realization(TwoDofStage().plant()).plant
+    reference = point_to_point([STROKE, STROKE], 0.02)
+    result = simulate(plant, signal)
+    errors = tracking_errors(result, reference)
+    N = 2  # the frame instants of the (2, 2) design are every other T_u instant
+    frame = np.abs(reference(result.times[::N]) - result.outputs[::N]).max(axis=0)
+    np.testing.assert_array_less(frame / STROKE, 1e-12)
+    if extension != "mat":  # .mat holds only the From File matrix, N is not recorded
+        np.testing.assert_array_less(errors.frame / STROKE, 1e-12)
+    # between frames the error is not zero: the frame error is not trivially small
+    assert np.max(errors.sample) / STROKE > 1e-9
+
+
+def test_all_tables_hold_the_same_numbers(stage_run):
+    _, _, folder = stage_run
+    npz = np.load(folder / "stage_ff.npz")
+    csv = read_feedforward(folder / "stage_ff.csv")
+    np.testing.assert_array_equal(csv.values, npz["values"])
+    table = scipy.io.loadmat(folder / "stage_ff.mat")["u_ff"]
+    np.testing.assert_array_equal(table[1:, :-1].T, npz["values"])
+    text = (folder / "stage_ff.h").read_text()
+    body = text.split("static const double u_ff_values[U_FF_K][U_FF_M] = {")[1]
+    numbers = re.findall(r"[-+]?\d+\.?\d*(?:[eE][-+]?\d+)?", body.split("};")[0])
+    np.testing.assert_array_equal(np.array(numbers, dtype=float).reshape(-1, 2), npz["values"])
+    assert list(npz["input_names"]) == ["f_x", "tau_y"]
+    assert list(npz["input_units"]) == ["N", "N m"]
+
+
+def test_knot_table_reference(tmp_path, capsys):
+    reference_file = EXAMPLES / "reference.csv"
+    code = main(["design", STAGE, "--reference", str(reference_file), "--out", str(tmp_path / "k")])
+    out = capsys.readouterr().out
+    assert code == 0
+    assert _relative_frame_error(out) < 1e-12
+    assert "3 piece(s) of degree 7" in out
+    signal = read_feedforward(tmp_path / "k.npz")
+    result = simulate(TwoDofStage().plant(), signal)
+    errors = tracking_errors(result, read_reference_csv(reference_file))
+    np.testing.assert_array_less(errors.frame / STROKE, 1e-12)
+    assert signal.end == pytest.approx(0.04)  # [design] duration = 40 ms from the TOML
+
+
+def test_siso_example_and_options(tmp_path, capsys):
+    code = main(
+        [
+            "design",
+            str(EXAMPLES / "two_mass.toml"),
+            "--out",
+            str(tmp_path / "sub" / "two"),
+            "--format",
+            "csv,h",
+            "--name",
+            "force_table",
+            "--realization",
+            "balanced",
+        ]
+    )
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert sorted(p.name for p in (tmp_path / "sub").iterdir()) == ["two.csv", "two.h"]
+    assert _relative_frame_error(out) < 1e-12
+    assert "indices (4,)" in out and "balanced coordinates" in out
+    assert "invariant zeros (rad/s)" in out and "(0 unstable)" in out
+    assert "#define FORCE_TABLE_K" in (tmp_path / "sub" / "two.h").read_text()
+
+
+def test_npz_and_mat_plants_with_csv_reference(tmp_path, capsys):
+    plant = TwoDofStage().plant()
+    np.savez(
+        tmp_path / "stage.npz",
+        A=plant.A,
+        B=plant.B,
+        C=plant.C,
+        outputs=np.array(["x_m", "theta_y"]),
+    )
+    scipy.io.savemat(tmp_path / "stage.mat", {"A": plant.A, "B": plant.B, "C": plant.C})
+    csv = str(EXAMPLES / "reference.csv")
+    assert main(["design", str(tmp_path / "stage.npz"), "--reference", csv, "--T-u", "2e-4",
+                 "--indices", "2,2", "--out-dir", str(tmp_path / "a")]) == 0  # fmt: skip
+    assert _relative_frame_error(capsys.readouterr().out) < 1e-12
+    # no duration anywhere: twice the knot table's 25 ms, in whole 400 us frames
+    assert read_feedforward(tmp_path / "a" / "stage_ff.npz").end == pytest.approx(0.05)
+    # the .mat plant has default output names y[0], y[1]: the knot table's names differ
+    code = main(["design", str(tmp_path / "stage.mat"), "--reference", csv, "--T-u", "2e-4"])
+    assert code == 2
+    assert "differ from the plant's outputs ['y[0]', 'y[1]']" in capsys.readouterr().err
+
+
+def _bad_reference(tmp_path):
+    path = tmp_path / "bad.csv"
+    path.write_text("t,x_m,theta_y\n0,0,0\n0.01,1e-4\n")
+    return str(path)
+
+
+def _npz_plant(tmp_path):
+    plant = TwoDofStage().plant()
+    path = tmp_path / "p.npz"
+    np.savez(path, A=plant.A, B=plant.B, C=plant.C, outputs=np.array(["x_m", "theta_y"]))
+    return str(path)
+
+
+BAD_INVOCATIONS = [
+    (lambda t: [STAGE, "--T-u", "-1"], r"--T-u must be positive, got -1\.0 s"),
+    (lambda t: [STAGE, "--T-u", "nan"], r"--T-u must be finite"),
+    (lambda t: [STAGE, "--T-u", "fast"], r"invalid float value: 'fast'"),
+    (lambda t: [STAGE, "--indices", "3,3"], r"indices .*(sum|n =|4)"),
+    (lambda t: [STAGE, "--indices", "a,b"], r"indices must be comma-separated integers"),
+    (lambda t: [STAGE, "--format", "csv,xls"], r"unknown format\(s\) xls"),
+    (lambda t: [STAGE, "--duration", "0.01"], r"shorter than the reference"),
+    (lambda t: [STAGE, "--name", "u-ff"], r"--name must be a C/MATLAB identifier"),
+    (lambda t: [STAGE, "--out", "x", "--out-dir", "y"], r"not allowed with argument"),
+    (lambda t: [STAGE, "--tolerance", "1e-30"], r"verification failed: .*no file was written"),
+    (lambda t: [STAGE, "--reference", _bad_reference(t)], r"data row 2 has 2 fields"),
+    (lambda t: [str(t / "absent.toml")], r"file not found: .*absent\.toml"),
+    (lambda t: [str(t / "plant.txt")], r"unknown extension '\.txt'"),
+    (lambda t: [_npz_plant(t)], r"gives no reference: pass --reference"),
+    (lambda t: [_npz_plant(t), "--reference", str(EXAMPLES / "reference.csv")], r"T_u is not"),
+]
+
+
+@pytest.mark.parametrize(("argv", "match"), BAD_INVOCATIONS)
+def test_bad_invocations_one_line_exit_2_nothing_written(tmp_path, capsys, argv, match):
+    out_dir = tmp_path / "out"
+    arguments = ["design", *argv(tmp_path)]
+    if "--out" not in arguments:
+        arguments += ["--out-dir", str(out_dir)]
+    cwd = os.getcwd()
+    os.chdir(tmp_path)  # a default output prefix would land here
+    try:
+        before = sorted(p.name for p in tmp_path.iterdir())
+        try:
+            code = main(arguments)
+        except SystemExit as exit_:  # argparse errors
+            code = exit_.code
+    finally:
+        os.chdir(cwd)
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert re.search(match, err), err
+    assert not out_dir.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+
+
+def test_failed_write_leaves_nothing(tmp_path, capsys, monkeypatch):
+    calls = []
+    real_replace = os.replace
+
+    def failing_replace(source, target):
+        calls.append(target)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device", str(target))
+        real_replace(source, target)
+
+    monkeypatch.setattr(files.os, "replace", failing_replace)
+    out_dir = tmp_path / "new" / "tables"
+    code = main(["design", STAGE, "--out-dir", str(out_dir)])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert "No space left on device" in captured.err and "nothing was written" in captured.err
+    assert captured.err.count("\n") == 1
+    assert not (tmp_path / "new").exists()  # the folders it created are removed too
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_default_output_prefix_in_current_folder(tmp_path, capsys, monkeypatch):
+    shutil.copy(STAGE, tmp_path / "mystage.toml")
+    monkeypatch.chdir(tmp_path)
+    assert main(["design", "mystage.toml", "--format", "npz"]) == 0
+    assert (tmp_path / "mystage_ff.npz").is_file()
+    assert "mystage_ff.npz" in capsys.readouterr().out
