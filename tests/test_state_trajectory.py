@@ -187,7 +187,8 @@ def test_ode_driven_by_the_input_reproduces_the_reference(name):
     plant = siso(*SISO_WITH_ZEROS[name])
     xd = mrff.state_trajectory(plant, MOVE)
     A, B, C, _ = plant_matrices(plant)
-    t = np.linspace(xd.start, MOVE.end + 5.0, 801)
+    # start inside the preactuation, from x_d there: u_d must carry the plant along x_d
+    t = np.linspace(max(xd.start, MOVE.start - 3.0), MOVE.end + 5.0, 801)
     solution = solve_ivp(
         lambda s, x: A @ x + B @ xd.input(s)[0],
         (t[0], t[-1]),

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-from scipy.linalg.lapack import dtgsyl
 
 from mrff.errors import UnsupportedPlantError
 
@@ -93,93 +92,133 @@ def check_plant(A, B, C, D, *, rtol: float) -> None:
             )
 
 
-def _truncate_fast(G2: np.ndarray, N: np.ndarray, X_fast: np.ndarray, rtol: float):
-    """Polynomial-part coefficients ``-X_fast N^k G2`` with round-off powers cut to zero.
+def _clean(coefficients: np.ndarray, rtol: float) -> np.ndarray:
+    """Set round-off entries to exactly zero, per derivative order: an entry of the
+    coefficient of ``y^(k)`` below ``rtol`` times the largest one of that order is the
+    residue of a rotation, not a dependence on ``y^(k)``."""
+    cleaned = coefficients.copy()
+    for order in range(cleaned.shape[0]):
+        largest = np.abs(cleaned[order]).max(initial=0.0)
+        cleaned[order][np.abs(cleaned[order]) <= rtol * largest] = 0.0
+    return cleaned
 
-    ``N`` is exactly strictly upper triangular, so ``N^q = 0``; its true nilpotency index
-    is smaller, and the powers beyond it come out at round-off level. Column ``i`` of
-    ``N^k G2`` is taken as zero (with all higher powers) when it is below ``rtol`` times
-    ``||N||^k ||G2[:, i]||``.
-    """
-    q, m = G2.shape
-    norm_N = np.linalg.norm(N, 2)
-    column_norms = np.linalg.norm(G2, axis=0)
-    orders = np.zeros(m, dtype=int)
-    alive = column_norms > 0.0
-    power = G2.copy()
-    terms = []
-    for k in range(q + 1):
-        norms = np.linalg.norm(power, axis=0)
-        alive &= norms > rtol * norm_N**k * column_norms
-        if not np.any(alive):
-            break
-        power = np.where(alive[None, :], power, 0.0)
-        orders[alive] = k + 1
-        terms.append(-X_fast @ power)
-        power = N @ power
-    if not terms:
-        return np.zeros((0, *X_fast.shape[:1], m)), orders
-    return np.array(terms), orders
+
+def _not_invertible(detail: str) -> UnsupportedPlantError:
+    return UnsupportedPlantError(
+        "the pencil [C U; W_l(s)] of eq. (16) is singular: the plant's transfer matrix is not "
+        f"invertible ({detail}), so the output cannot fix the state"
+    )
 
 
 def svd_core(A, B, C, *, rtol: float) -> Core:
-    """The paper's MIMO method, eqs. (7)-(19), as a descriptor split.
+    """The paper's MIMO method, eqs. (7)-(19), by an orthogonal deflation of the pencil.
 
-    With ``B = U Sigma V^T`` (eq. 7) and ``x~ = U^T x``, the lower ``n - m`` state equations
-    (eq. 13) and the output equation (eq. 15) form the regular pencil
-    ``E x~' = F x~ + G y`` with ``E = [0; [0 I]]``, ``F = [-C U; (U^T A U)_lower]``,
-    ``G = [I; 0]`` (eq. 16). Ordered QZ puts the finite eigenvalues (the zeros) first;
-    the generalized Sylvester equation (LAPACK ``tgsyl``) decouples the two blocks.
+    Eq. (16) pairs the output equation with the state equations that the input does not
+    reach (the rows of ``U^T`` orthogonal to ``range B``, eq. 13). Applied repeatedly this
+    is a staircase deflation of the pencil's infinite eigenvalues (the structure algorithm):
+    rows ``H x = sum_k Z_k y^(k)`` (orthonormal ``H``) are differentiated,
+    ``H x' = H A x + H B u``; the SVD of ``H B`` (eq. 7 for the current rows) splits them
+    into rows that fix ``u`` and rows ``(H A) x = sum_k Z_k y^(k+1)`` free of ``u``, which
+    are new constraints, until ``u`` is fixed. Every rank decision is an SVD of a
+    well-scaled matrix, so infinite eigenvalues of any index are found exactly (QZ would
+    give them only to ``eps^(1/index)``).
+
+    The constraints ``S x = sum_k Y_k y^(k)`` fix ``x`` up to ``ker S``; on ``ker S`` the
+    state follows the zero dynamics, whose eigenvalues are the invariant zeros (the finite
+    eigenvalues of the pencil).
     """
     n, m = B.shape
-    U, _, _ = np.linalg.svd(B)
-    At = U.T @ A @ U
-    E = np.zeros((n, n))
-    E[m:, m:] = np.eye(n - m)
-    F = np.vstack([-(C @ U), At[m:]])
-    G = np.zeros((n, m))
-    G[:m] = np.eye(m)
-    norm_E, norm_F = np.linalg.norm(E, 1), np.linalg.norm(F, 1)
-
-    def finite(alpha, beta):
-        return np.abs(beta) * norm_F > rtol * np.abs(alpha) * norm_E
-
-    AA, BB, alpha, beta, Q, Z = scipy.linalg.ordqz(F, E, sort=finite, output="real")
-    singular = (np.abs(beta) <= rtol * norm_E) & (np.abs(alpha) <= rtol * norm_F)
-    if np.any(singular):
-        raise UnsupportedPlantError(
-            "the pencil [C U; W_l(s)] of eq. (16) is singular: the plant's transfer matrix is "
-            "not invertible (not of full normal rank), so the output cannot fix the state"
+    norm_B = np.linalg.norm(B, 2)
+    Q, R = np.linalg.qr(C.T)  # C = R^T Q^T: orthonormal rows H = Q^T, H x = R^-T y
+    H = Q.T
+    Z = np.zeros((1, m, m))
+    Z[0] = scipy.linalg.solve_triangular(R, np.eye(m), trans="T")
+    constraints, constraint_coefficients = [], []
+    finished_C, finished_D, finished_V = [], [], []
+    for _ in range(n + 1):
+        constraints.append(H)
+        constraint_coefficients.append(Z)
+        Um, singular_values, _ = np.linalg.svd(H @ B)
+        rank = int(np.count_nonzero(singular_values > rtol * norm_B))
+        H = Um.T @ H
+        Z = _clean(np.einsum("qr,krm->kqm", Um.T, Z), rtol)
+        shifted = np.concatenate([np.zeros((1, *Z.shape[1:])), Z])  # coefficients of z'
+        finished_C.append(H[:rank] @ A)
+        finished_D.append(H[:rank] @ B)
+        finished_V.append(shifted[:, :rank])
+        if rank == H.shape[0]:
+            break
+        # the rows free of u: new constraints (H_bot A) x = sum_k Z_bot[k] y^(k+1)
+        new_rows = H[rank:] @ A
+        Q, R = np.linalg.qr(new_rows.T)
+        if np.abs(np.diag(R)).min(initial=np.inf) <= rtol * np.linalg.norm(A, 2):
+            raise _not_invertible("a combination of output derivatives is identically zero")
+        H = Q.T
+        Z = _clean(
+            np.einsum(
+                "rq,kqm->krm",
+                scipy.linalg.solve_triangular(R, np.eye(R.shape[0]), trans="T"),
+                shifted[:, rank:],
+            ),
+            rtol,
         )
-    k = int(np.count_nonzero(finite(alpha, beta)))
-    F11, F12, F22 = AA[:k, :k], AA[:k, k:], AA[k:, k:]
-    # the infinite eigenvalues: their numerically zero beta is set to exactly zero, so that
-    # N below is exactly nilpotent
-    E11, E12, E22 = BB[:k, :k], BB[:k, k:], np.triu(BB[k:, k:], 1)
-    if 0 < k < n:
-        # F11 R - L' F22 = -F12, E11 R - L' E22 = -E12, with L = -L'
-        R, L_neg, scale, _, info = dtgsyl(F11, F22, -F12, E11, E22, -E12)
-        if info != 0 or scale == 0.0:
-            raise UnsupportedPlantError(
-                f"the generalized Sylvester equation (LAPACK dtgsyl) failed (info={info}): "
-                "the zeros are too close to infinity to separate"
-            )
-        R = R / scale
-        L = -L_neg / scale
     else:
-        R = np.zeros((k, n - k))
-        L = np.zeros((k, n - k))
-    QG = Q.T @ G
-    g1 = QG[:k] + L @ QG[k:]
-    g2 = QG[k:]
-    J = scipy.linalg.solve_triangular(E11, F11) if k else np.zeros((0, 0))
-    G1 = scipy.linalg.solve_triangular(E11, g1) if k else np.zeros((0, m))
-    N = np.triu(scipy.linalg.solve_triangular(F22, E22), 1)
-    G2 = scipy.linalg.solve_triangular(F22, g2)
-    X_slow = U @ Z[:, :k]
-    X_fast = U @ (Z[:, :k] @ R + Z[:, k:])
-    fast, orders = _truncate_fast(G2, N, X_fast, rtol)
-    return Core(J=J, G1=G1, X_slow=X_slow, fast=fast, orders=orders)
+        raise _not_invertible("the input is never fixed by output derivatives")
+    Cbar = np.vstack(finished_C)
+    Dbar = np.vstack(finished_D)
+    if Dbar.shape[0] != m:
+        raise _not_invertible(f"only {Dbar.shape[0]} of {m} inputs are fixed")
+    orders = max(block.shape[0] for block in finished_V)
+    V = np.concatenate([_pad(block, orders) for block in finished_V], axis=1)
+    S = np.vstack(constraints)
+    Y = np.concatenate([_pad(block, orders) for block in constraint_coefficients], axis=1)
+    if S.shape[0] > n:
+        raise _not_invertible("more output constraints than states")
+    # x = N eta + Qs Rs^-T sum_k Y_k y^(k), with N an orthonormal basis of ker S
+    Qfull, Rs = np.linalg.qr(S.T, mode="complete")
+    constrained = S.shape[0]
+    if constrained and np.abs(np.diag(Rs[:constrained])).min() <= rtol * np.linalg.norm(S, 2):
+        raise _not_invertible("the output constraints are dependent")
+    Qs, N = Qfull[:, :constrained], Qfull[:, constrained:]
+    W = np.einsum("nc,kcm->knm", Qs, _solve_lower(Rs[:constrained].T, Y))
+    # u = Dbar^-1 (-Cbar x + sum_k V_k y^(k)); the zero dynamics eta' = N^T (A x + B u)
+    lu = scipy.linalg.lu_factor(Dbar)
+    closed = A - B @ scipy.linalg.lu_solve(lu, Cbar)
+    J = N.T @ closed @ N
+    input_map = N.T @ B
+    G = np.einsum("kn,jnm->jkm", N.T @ closed, W) + np.einsum(
+        "kp,jpm->jkm", input_map, np.array([scipy.linalg.lu_solve(lu, block) for block in V])
+    )
+    # eta = zeta + sum_k L_k y^(k) removes the derivative inputs:
+    # L_{K-1} = G_K, L_{k-1} = G_k + J L_k, and zeta' = J zeta + (G_0 + J L_0) y
+    count = G.shape[0]
+    L = np.zeros((max(count - 1, 1), J.shape[0], m))
+    for order in range(count - 1, 0, -1):
+        L[order - 1] = G[order] + (J @ L[order] if order < count - 1 else 0.0)
+    G1 = G[0] + J @ L[0]
+    fast = W.copy()
+    fast[: L.shape[0]] += np.einsum("nk,jkm->jnm", N, L)
+    fast = _clean(fast, rtol)
+    used = np.nonzero(np.any(fast != 0.0, axis=1))
+    derivative_orders = np.zeros(m, dtype=int)
+    for order, output in zip(*used, strict=True):
+        derivative_orders[output] = max(derivative_orders[output], order + 1)
+    return Core(J=J, G1=G1, X_slow=N, fast=fast, orders=derivative_orders)
+
+
+def _pad(block: np.ndarray, orders: int) -> np.ndarray:
+    padded = np.zeros((orders, *block.shape[1:]))
+    padded[: block.shape[0]] = block
+    return padded
+
+
+def _solve_lower(lower: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """``lower^-1 blocks[k]`` for every k (triangular solves, no inverse)."""
+    if lower.size == 0:
+        return np.zeros((blocks.shape[0], 0, blocks.shape[2]))
+    stacked = np.concatenate(list(blocks), axis=1)
+    solved = scipy.linalg.solve_triangular(lower, stacked, lower=True)
+    return np.stack(np.split(solved, blocks.shape[0], axis=1))
 
 
 def canonical_core(A, B, C, *, zero_count: int) -> Core:

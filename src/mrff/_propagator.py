@@ -7,9 +7,9 @@ millions of instants. Two evaluators, chosen once per matrix:
   ``X W diag(e^{lambda tau}) W^-1 h``, one complex exponential per eigenvalue and instant;
   the error is about ``cond(W)`` round-offs.
 - **grid + Taylor** otherwise: ``tau = q s + delta`` with a step ``s = 1/(2 ||J||)``; the
-  vectors ``e^{J q s} h`` come from repeated products with ``expm(J s)`` for the few
-  distinct ``q``, and ``e^{J delta}`` (``||J delta|| <= 1/4``) from a 14-term Taylor series
-  applied to all instants at once. No eigenvectors, so no loss for defective ``J``.
+  vectors ``e^{J q s} h`` come from binary powering (products with ``expm(J s)^(2^j)`` for
+  the bits of ``q``, all instants at once), and ``e^{J delta}`` (``||J delta|| <= 1/4``)
+  from a 14-term Taylor series. No eigenvectors, so no loss for defective ``J``.
 """
 
 from __future__ import annotations
@@ -21,7 +21,6 @@ __all__ = ["Propagator"]
 
 _MODAL_CONDITION_LIMIT = 1e4
 _TAYLOR_TERMS = 14
-_UNDERFLOW = 1e-30
 
 
 class Propagator:
@@ -75,21 +74,19 @@ class Propagator:
         """``e^{J tau_i} h`` for all i, shape ``(len(tau), k)``."""
         q = np.rint(tau / self.step).astype(np.int64)
         delta = tau - q * self.step
-        backward = q.min() < 0
         steps = np.abs(q)
-        count = int(steps.max()) + 1
-        matrix = self.backward if backward else self.forward
-        # e^{J q s} h for q = 0..count-1 (sequential, one k x k product each); stop once the
-        # vector has decayed far below round-off of h (the rest is exactly zero then)
-        base = np.zeros((count, h.size))
-        vector = h.astype(float)
-        limit = _UNDERFLOW * max(np.linalg.norm(h), 1e-300)
-        for index in range(count):
-            base[index] = vector
-            vector = matrix @ vector
-            if np.linalg.norm(vector) < limit:
-                break
-        term = base[steps]
+        # e^{J q s} h by binary powering: the bits of |q| select products with
+        # expm(J s)^(2^j), all instants at once (no loop over q, commuting factors)
+        power = self.backward if q.min() < 0 else self.forward
+        term = np.repeat(h[None, :].astype(float), tau.size, axis=0)
+        largest = int(steps.max())
+        bit = 0
+        while largest >> bit:
+            selected = ((steps >> bit) & 1).astype(bool)
+            if np.any(selected):
+                term[selected] = term[selected] @ power.T
+            power = power @ power
+            bit += 1
         result = term.copy()
         JT = self.J.T
         for order in range(1, _TAYLOR_TERMS + 1):

@@ -38,7 +38,7 @@ from mrff.errors import (
     SmoothnessError,
     UnsupportedPlantError,
 )
-from mrff.plant import as_plant, invariant_zeros, plant_matrices
+from mrff.plant import as_plant, plant_matrices
 from mrff.reference import Reference
 
 __all__ = ["StateTrajectory", "state_trajectory"]
@@ -138,7 +138,9 @@ def state_trajectory(
                 f"method='canonical' is the SISO method of eqs. (1)-(4); the plant has {m} "
                 "inputs: use method='svd'"
             )
-        zero_count = invariant_zeros(normalized).size
+        # deg b(s) = number of zeros, from the orthogonal deflation (QZ on the Rosenbrock
+        # pencil finds spurious huge zeros for relative degrees >= 3)
+        zero_count = svd_core(A, B, C, rtol=rtol).J.shape[0]
         core = canonical_core(A, B, C, zero_count=zero_count)
     return StateTrajectory(
         normalized,
