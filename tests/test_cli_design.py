@@ -231,3 +231,26 @@ def test_default_output_prefix_in_current_folder(tmp_path, capsys, monkeypatch):
     assert main(["design", "mystage.toml", "--format", "npz"]) == 0
     assert (tmp_path / "mystage_ff.npz").is_file()
     assert "mystage_ff.npz" in capsys.readouterr().out
+
+
+def test_unstable_zero_plant_gets_preactuation_in_the_tables(tmp_path, capsys):
+    from mrff.models import NonCollocatedStage
+
+    plant = NonCollocatedStage().plant()
+    assert np.any(np.real(NonCollocatedStage().zeros) > 0.0)  # non-minimum phase
+    np.savez(tmp_path / "nc.npz", A=plant.A, B=plant.B, C=plant.C, outputs=np.array(["x_m"]))
+    knots = tmp_path / "move.csv"
+    knots.write_text("t,x_m,x_m:d1,x_m:d2,x_m:d3\n0,0,0,0,0\n0.05,1e-4,0,0,0\n")
+    argv = ["design", str(tmp_path / "nc.npz"), "--reference", str(knots), "--T-u", "1e-3"]
+    assert main([*argv, "--out", str(tmp_path / "nc_ff")]) == 0
+    out = capsys.readouterr().out
+    assert "(1 unstable)" in out and _relative_frame_error(out) < 1e-12
+    signal = read_feedforward(tmp_path / "nc_ff.csv")
+    assert signal.times[0] < 0.0  # preactuation: the table starts before the move
+    assert abs(signal.values[0, 0]) > 0.0
+    result = simulate(plant, signal)
+    errors = tracking_errors(result, read_reference_csv(knots))
+    np.testing.assert_array_less(errors.frame / STROKE, 1e-12)
+    text = (tmp_path / "nc_ff.h").read_text()
+    first_time = re.search(r"u_ff_times\[U_FF_K\] = \{\n\s+(\S+),", text).group(1)
+    assert float(first_time) == signal.times[0]
