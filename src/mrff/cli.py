@@ -21,6 +21,7 @@ __all__ = ["main"]
 COMMANDS: dict[str, tuple[str, str]] = {
     "model": ("mrff._cli_model", "print the paper's 2-DOF stage model (Table I, eqs. 50-52)"),
     "design": ("mrff._cli_design", "design a verified multirate feedforward for a plant file"),
+    "reproduce": ("mrff._cli_reproduce", "the paper's case study: results, figures, report"),
 }
 
 

@@ -21,7 +21,7 @@ import scipy.signal
 
 from mrff._recursion import propagate
 from mrff._validate import positive_scalar
-from mrff.errors import DimensionError, UnsupportedPlantError
+from mrff.errors import DimensionError, ParameterError, UnsupportedPlantError
 from mrff.multirate import MultirateFeedforward
 from mrff.plant import as_plant, plant_matrices
 from mrff.reference import Reference
@@ -29,12 +29,19 @@ from mrff.signal import FeedforwardSignal
 from mrff.state_trajectory import state_trajectory
 
 __all__ = [
+    "PRECOMPENSATOR_DISCRETIZATIONS",
     "combine_signals",
     "decoupled_feedforward",
+    "decoupled_plant",
     "decoupling_precompensator",
+    "diagonal_elements",
     "precompensated_feedforward",
     "relative_degrees",
 ]
+
+#: How :func:`precompensated_feedforward` discretizes ``K(s)``: the name used here and the
+#: ``method`` of :func:`scipy.signal.cont2discrete`.
+PRECOMPENSATOR_DISCRETIZATIONS = {"tustin": "bilinear", "zoh": "zoh"}
 
 
 def relative_degrees(plant, *, rtol: float = 1e-10) -> np.ndarray:
@@ -150,6 +157,67 @@ def decoupling_precompensator(plant, *, rtol: float = 1e-10) -> control.StateSpa
     )
 
 
+def diagonal_elements(plant) -> tuple[control.StateSpace, ...]:
+    """The exact diagonal elements ``g_ii = c_i (sI - A)^-1 b_i`` of a square plant.
+
+    Each is realized as ``(A, b_i, c_i)`` in the plant's own coordinates (``n`` states; not
+    reduced), so it is exact: the reference the second-order models G_2 approximate.
+
+    Returns
+    -------
+    tuple of control.StateSpace
+        ``g_11, ..., g_mm``, SISO, named ``g_ii`` with the plant's signal names.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        For a non-square plant.
+    """
+    model = as_plant(plant)
+    A, B, C, D = plant_matrices(model)
+    if C.shape[0] != B.shape[1]:
+        raise UnsupportedPlantError(
+            f"diagonal elements need a square plant, got {C.shape[0]}x{B.shape[1]}"
+        )
+    return tuple(
+        control.ss(
+            A,
+            B[:, [i]],
+            C[[i]],
+            D[[i]][:, [i]],
+            inputs=[model.input_labels[i]],
+            outputs=[model.output_labels[i]],
+            states=model.state_labels,
+            name=f"g_{i + 1}{i + 1}",
+        )
+        for i in range(B.shape[1])
+    )
+
+
+def decoupled_plant(plant, *, rtol: float = 1e-10) -> control.StateSpace:
+    """The series connection ``P(s) K(s)`` with the ideal continuous precompensator.
+
+    ``K`` is :func:`decoupling_precompensator`; the result equals ``diag(g_11, ..., g_mm)``
+    and is what method 2 would drive if ``K`` were implemented exactly (in continuous time).
+    Simulating it under a held ``v`` separates the effect of discretizing ``K`` from the
+    rest. States: the plant's, then ``K``'s; inputs ``v[i]``; outputs the plant's.
+    """
+    model = as_plant(plant)
+    A, B, C, D = plant_matrices(model)
+    K = decoupling_precompensator(model, rtol=rtol)
+    A_k, B_k, C_k, D_k = plant_matrices(K)
+    n, n_k = A.shape[0], A_k.shape[0]
+    return control.ss(
+        np.block([[A, B @ C_k], [np.zeros((n_k, n)), A_k]]),
+        np.vstack([B @ D_k, B_k]),
+        np.hstack([C, D @ C_k]),
+        D @ D_k,
+        inputs=K.input_labels,
+        outputs=model.output_labels,
+        name="plant_times_precompensator",
+    )
+
+
 def combine_signals(signals: Sequence[FeedforwardSignal], *, input_names=None) -> FeedforwardSignal:
     """Put single-axis signals side by side on one ``T_u`` grid.
 
@@ -244,6 +312,7 @@ def precompensated_feedforward(
     *,
     T_u: float,
     duration: float,
+    discretization: str = "tustin",
 ) -> FeedforwardSignal:
     """Conventional method 2: SISO multirate feedforward through a Tustin precompensator.
 
@@ -251,15 +320,44 @@ def precompensated_feedforward(
     discretized by the bilinear (Tustin) transform at ``T_u`` and driven by method 1's
     signal; its output, sampled every ``T_u``, is the plant input. Tustin does not preserve
     the zero-order-hold behaviour, so perfect tracking is lost (the paper's point).
+
+    Parameters
+    ----------
+    plant : plant
+        The MIMO plant ``P`` the precompensator decouples.
+    nominal_models : sequence of SISO plants
+        The per-axis models the SISO feedforward is designed on: G_2 in the paper;
+        :func:`diagonal_elements` of ``plant`` gives the exact ``g_ii``.
+    reference : Reference
+        One output per axis.
+    T_u : float
+        Hold period in s.
+    duration : float
+        Length of the feedforward after the reference starts, s.
+    discretization : {"tustin", "zoh"}
+        How ``K(s)`` is discretized at ``T_u``: the paper's bilinear transform, or a
+        zero-order hold of its input.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown ``discretization``.
     """
     model = as_plant(plant)
     T_u = positive_scalar(T_u, "T_u", unit="s")
+    if discretization not in PRECOMPENSATOR_DISCRETIZATIONS:
+        raise ParameterError(
+            f"discretization must be one of {tuple(PRECOMPENSATOR_DISCRETIZATIONS)}, got "
+            f"{discretization!r}"
+        )
     siso = decoupled_feedforward(nominal_models, reference, T_u=T_u, duration=duration)
     if siso.n_inputs != model.ninputs:
         raise DimensionError(f"{siso.n_inputs} axes for a plant with {model.ninputs} inputs")
     K = decoupling_precompensator(model)
     A_d, B_d, C_d, D_d, _ = scipy.signal.cont2discrete(
-        (np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D)), T_u, method="bilinear"
+        (np.asarray(K.A), np.asarray(K.B), np.asarray(K.C), np.asarray(K.D)),
+        T_u,
+        method=PRECOMPENSATOR_DISCRETIZATIONS[discretization],
     )
     states = propagate(A_d, B_d, np.asarray(siso.values), np.zeros(A_d.shape[0]))
     values = states[:-1] @ C_d.T + np.asarray(siso.values) @ D_d.T

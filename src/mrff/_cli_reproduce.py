@@ -1,0 +1,90 @@
+"""``mrff reproduce``: the paper's case study, written to a folder (results, figures, report)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from mrff.errors import ParameterError
+
+#: Defaults shown in --help; the study's own defaults are the same (CaseStudyOptions).
+_DEFAULT_T_U = 200e-6
+_DEFAULT_INDICES = "2,2"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--out",
+        metavar="DIR",
+        default=None,
+        help="output folder (default: ./mrff-results); replaced only if it was written by "
+        "mrff reproduce",
+    )
+    parser.add_argument(
+        "--T-u",
+        dest="T_u",
+        metavar="SECONDS",
+        default=None,
+        help=f"input hold period T_u in s (default {_DEFAULT_T_U:g})",
+    )
+    parser.add_argument(
+        "--indices",
+        metavar="S1,S2",
+        default=None,
+        help=f"controllability indices of the proposed method (default {_DEFAULT_INDICES})",
+    )
+    parser.add_argument(
+        "--g2",
+        choices=("decoupled", "dominant"),
+        default="decoupled",
+        help="second-order nominal model G_2 of the conventional methods (default decoupled)",
+    )
+
+
+def _parse_T_u(text: str | None) -> float:
+    if text is None:
+        return _DEFAULT_T_U
+    try:
+        return float(text)
+    except ValueError as error:
+        raise ParameterError(
+            f"--T-u must be a number of seconds such as 200e-6, got {text!r}"
+        ) from error
+
+
+def _parse_indices(text: str | None) -> tuple[int, ...]:
+    text = _DEFAULT_INDICES if text is None else text
+    try:
+        return tuple(int(part) for part in text.split(","))
+    except ValueError as error:
+        raise ParameterError(
+            f"--indices must be comma-separated integers such as 2,2, got {text!r}"
+        ) from error
+
+
+def run(arguments: argparse.Namespace) -> int:
+    start = time.perf_counter()
+
+    def progress(message: str) -> None:
+        print(f"[{time.perf_counter() - start:5.1f} s] {message}", file=sys.stderr, flush=True)
+
+    T_u = _parse_T_u(arguments.T_u)
+    indices = _parse_indices(arguments.indices)
+    progress("setting up the case study")
+    from mrff.reproduce import CaseStudyOptions, reproduce
+
+    options = CaseStudyOptions(T_u=T_u, indices=indices, g2=arguments.g2)
+    command = "mrff reproduce" + "".join(
+        f" {flag} {value}"
+        for flag, value in (
+            ("--T-u", arguments.T_u),
+            ("--indices", arguments.indices),
+            ("--g2", None if arguments.g2 == "decoupled" else arguments.g2),
+        )
+        if value is not None
+    )
+    result = reproduce(arguments.out, options, progress=progress, command=command)
+    print(f"wrote {len(result.files)} files to {result.directory}")
+    print(f"open {result.directory / 'report.md'}")
+    return 0
