@@ -193,6 +193,19 @@ class TestInvariantZeros:
         plant = control.ss(control.tf([-1, 3], np.poly([-1, -2])))
         np.testing.assert_allclose(mrff.invariant_zeros(plant), [3.0], rtol=1e-10)
 
+    @pytest.mark.parametrize("relative_degree", [3, 4, 6])
+    def test_high_relative_degree_gives_no_spurious_zeros(self, relative_degree):
+        # (s + 2)(s - 3) / (s + 1)^(2 + relative_degree) in a random realization
+        denominator = np.poly(-np.ones(2 + relative_degree))
+        canonical = control.ss(control.tf(np.poly([-2.0, 3.0]), denominator))
+        rng = np.random.default_rng(relative_degree)
+        T = rng.standard_normal((canonical.nstates, canonical.nstates)) + 3 * np.eye(
+            canonical.nstates
+        )
+        A = T @ canonical.A @ np.linalg.inv(T)
+        plant = (A, T @ canonical.B, canonical.C @ np.linalg.inv(T))
+        assert_same_roots(mrff.invariant_zeros(plant), [-2.0, 3.0], rtol=1e-7)
+
     def test_stage_has_no_zeros(self, stage_plant):
         assert mrff.invariant_zeros(stage_plant).size == 0
 

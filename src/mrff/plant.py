@@ -315,8 +315,27 @@ def balanced_realization(plant, *, rtol: float = 1e-12) -> BalancedRealization:
 
 
 def _square_zeros(A, B, C, D, rtol: float) -> np.ndarray:
-    """Finite generalized eigenvalues of the square Rosenbrock pencil."""
+    """Zeros of a square plant.
+
+    Strictly proper plants (``D = 0``, ``m < n``) first have the infinite eigenvalues of
+    the pencil deflated exactly by the orthogonal staircase of
+    :func:`mrff._descriptor.svd_core`; the zeros are then the eigenvalues of the zero
+    dynamics ``J``. QZ on the whole pencil finds an infinite eigenvalue of index ``k`` only
+    to ``eps^(1/k)``, which turns relative degree 3 or more into spurious huge finite
+    zeros. Other plants go to QZ on the Rosenbrock pencil directly.
+    """
     n = A.shape[0]
+    if not np.any(D) and B.shape[1] < n:
+        from mrff._descriptor import svd_core  # the staircase lives with the descriptor split
+
+        try:
+            core = svd_core(A, B, C, rtol=1e-10)
+        except UnsupportedPlantError as error:
+            raise UnsupportedPlantError(
+                "the Rosenbrock pencil is singular: the plant's transfer matrix is not of "
+                "full normal rank, so every complex number is a zero"
+            ) from error
+        return np.linalg.eigvals(core.J).astype(complex)
     pencil = np.block([[A, B], [C, D]])
     mass = np.zeros_like(pencil)
     mass[:n, :n] = np.eye(n)
