@@ -29,5 +29,14 @@ from mrff.files import read_reference_csv
 from mrff.files import write_feedforward
 from mrff.files import write_feedforward_tables
 from mrff.files import write_reference_csv
+from mrff.feedback import ClosedLoopResult
+from mrff.feedback import PIDController
+from mrff.feedback import closed_loop
+from mrff.feedback import design_pid
+from mrff.experiment import ExperimentResult
+from mrff.experiment import Perturbation
+from mrff.experiment import SweepResult
+from mrff.experiment import monte_carlo
+from mrff.experiment import run_experiment
 
 __version__ = "0.1.0"

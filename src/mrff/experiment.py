@@ -130,7 +130,12 @@ class Perturbation:
 
     def __post_init__(self) -> None:
         scale = self.parameter_scale
-        items = scale.items() if isinstance(scale, Mapping) else tuple(scale)
+        try:
+            items = tuple(scale.items() if isinstance(scale, Mapping) else scale)
+        except TypeError as exc:
+            raise MRFFTypeError(
+                f"parameter_scale must map parameter names to factors, got {type(scale).__name__}"
+            ) from exc
         pairs = []
         for entry in items:
             try:

@@ -731,8 +731,11 @@ def _run_loop(
     n = loop.C_p.shape[1]
     plant_states = states[:, :n]
     outputs = plant_states @ loop.C_p.T
+    extra = None
     if intersample:
         # the intersample grid needs Phi(tau), Gamma(tau): let simulate do it on u_total
+        # (its sample-instant values agree with the closed loop's to round-off; the ones
+        # kept below are the closed loop's)
         total_signal = FeedforwardSignal.from_array(
             u_total,
             T_u=feedforward.T_u,
@@ -740,19 +743,21 @@ def _run_loop(
             samples_per_frame=feedforward.samples_per_frame,
             input_names=feedforward.input_names,
         )
-        simulation = simulate(loop.plant, total_signal, intersample=intersample)
-    else:
-        simulation = SimulationResult(
-            times=read_only(times),
-            states=read_only(plant_states),
-            outputs=read_only(outputs),
-            inputs=read_only(u_total),
-            T_u=feedforward.T_u,
-            samples_per_frame=feedforward.samples_per_frame,
-            state_names=tuple(loop.plant.state_labels),
-            input_names=tuple(loop.plant.input_labels),
-            output_names=tuple(loop.plant.output_labels),
-        )
+        extra = simulate(loop.plant, total_signal, intersample=intersample)
+    simulation = SimulationResult(
+        times=read_only(times),
+        states=read_only(plant_states),
+        outputs=read_only(outputs),
+        inputs=read_only(u_total),
+        T_u=feedforward.T_u,
+        samples_per_frame=feedforward.samples_per_frame,
+        state_names=tuple(loop.plant.state_labels),
+        input_names=tuple(loop.plant.input_labels),
+        output_names=tuple(loop.plant.output_labels),
+        intersample_times=None if extra is None else extra.intersample_times,
+        intersample_states=None if extra is None else extra.intersample_states,
+        intersample_outputs=None if extra is None else extra.intersample_outputs,
+    )
     measured = outputs[:-1] + noise
     return ClosedLoopResult(
         times=read_only(times),
