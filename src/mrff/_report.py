@@ -58,12 +58,13 @@ class SectionContext:
 
     def save_figure(self, figure, stem: str, caption: str) -> str:
         """Save ``figure`` as ``stem.png`` and ``stem.svg``; return its Markdown."""
-        for extension in ("png", "svg"):
-            name = f"{stem}.{extension}"
-            # no date in the metadata: the same study gives the same files
-            metadata = {"Date": None} if extension == "svg" else {"Software": "mrff"}
-            figure.savefig(self.directory / name, dpi=130, metadata=metadata)
-            self.files.append(name)
+        figure.savefig(self.directory / f"{stem}.png", dpi=130, metadata={"Software": "mrff"})
+        # The layout (figure-relative, sizes in points) is the same for both formats: keep the
+        # one the PNG computed instead of solving it again; it is most of the drawing time.
+        figure.set_layout_engine("none")
+        # no date in the metadata: the same study gives the same file
+        figure.savefig(self.directory / f"{stem}.svg", metadata={"Date": None})
+        self.files += [f"{stem}.png", f"{stem}.svg"]
         return f"![{caption}]({stem}.png)\n\n*{caption}* ([SVG]({stem}.svg))\n"
 
 
