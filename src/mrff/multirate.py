@@ -60,9 +60,12 @@ __all__ = [
 #: (the stage's (2, 2) is ~5e5 in physical coordinates) the loss is invisible.
 ILL_CONDITIONED_THRESHOLD = 1e10
 
-#: Continuous-time selection matrices whose smallest singular value (after scaling, see
-#: ``_independent``) is below this relative size count as dependent, eq. (40).
-_INDEPENDENCE_RTOL = 1e-10
+#: Relative size (times n eps) below which a new Krylov direction, or the smallest singular
+#: value of the union of the selected orthonormal Krylov bases, counts as dependent, eq.
+#: (40). This catches dependence up to round-off (structural dependence); how close to
+#: dependent a choice is, is judged by the lifted B's condition number, which is what
+#: costs digits.
+_INDEPENDENCE_FACTOR = 100.0
 
 #: Above this many candidate index tuples admissible_indices refuses to enumerate.
 _MAX_CANDIDATES = 200_000
@@ -160,31 +163,49 @@ class _Lifter:
         return np.hstack(blocks)
 
 
-def _krylov(A: np.ndarray, B: np.ndarray, T: float) -> list[np.ndarray]:
-    """Per input, the columns ``(T A)^k b_l / |b_l|`` for ``k < n``: the time scaling keeps
-    the powers of ``A`` at the size of the lifted columns."""
+def _krylov(A: np.ndarray, B: np.ndarray) -> list[np.ndarray]:
+    """Per input ``l``, an orthonormal basis ``V_l`` of the Krylov spaces of eq. (40):
+    ``V_l[:, :k]`` spans ``{b_l, A b_l, ..., A^(k-1) b_l}`` for every ``k`` up to the
+    dimension where the sequence becomes dependent (fewer than ``n`` columns then).
+
+    Raw powers ``A^k b_l`` are useless numerically (they all turn towards the fastest
+    mode), so the basis is built by Arnoldi with re-orthogonalization, after a diagonal
+    balancing of ``A`` (a similarity, which changes neither independence nor the spans'
+    dimensions, and removes the effect of the states' physical units).
+    """
+    balanced, scaling = scipy.linalg.matrix_balance(A, permute=False, separate=True)
+    scale = scaling[0]
+    B = B / scale[:, None]
     n, m = B.shape
+    norm = max(np.linalg.norm(balanced, 2), 1e-300)
+    tol = _INDEPENDENCE_FACTOR * n * np.finfo(float).eps
     result = []
     for l in range(m):
-        b = B[:, l] / max(np.linalg.norm(B[:, l]), 1e-300)
-        columns = [b]
+        length = np.linalg.norm(B[:, l])
+        if length == 0.0:
+            result.append(np.zeros((n, 0)))
+            continue
+        basis = [B[:, l] / length]
         for _ in range(n - 1):
-            columns.append(T * (A @ columns[-1]))
-        result.append(np.column_stack(columns))
+            w = balanced @ basis[-1]
+            V = np.column_stack(basis)
+            for _ in range(2):  # twice is enough (Kahan-Parlett)
+                w = w - V @ (V.T @ w)
+            if np.linalg.norm(w) <= tol * norm:
+                break  # A^k b_l lies in the span of the earlier vectors
+            basis.append(w / np.linalg.norm(w))
+        result.append(np.column_stack(basis))
     return result
 
 
 def _independent(krylov: list[np.ndarray], indices: tuple[int, ...]) -> bool:
     """True when ``{A^k b_l : k < sigma_l}`` are linearly independent, eq. (40)."""
-    selected = np.hstack([krylov[l][:, :sigma] for l, sigma in enumerate(indices) if sigma])
-    # equilibrate rows and columns so that the physical units of the states do not decide
-    rows = np.abs(selected).max(axis=1)
-    if np.any(rows == 0.0):
+    if any(sigma > basis.shape[1] for sigma, basis in zip(indices, krylov, strict=True)):
         return False
-    selected = selected / rows[:, None]
-    selected = selected / np.linalg.norm(selected, axis=0)[None, :]
+    selected = np.hstack([krylov[l][:, :sigma] for l, sigma in enumerate(indices) if sigma])
     singular_values = np.linalg.svd(selected, compute_uv=False)
-    return bool(singular_values[-1] > _INDEPENDENCE_RTOL * singular_values[0])
+    tol = _INDEPENDENCE_FACTOR * selected.shape[0] * np.finfo(float).eps
+    return bool(singular_values[-1] > tol * singular_values[0])
 
 
 def _condition(matrix: np.ndarray) -> float:
@@ -260,7 +281,7 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
         )
     _check_controllable(A, B)
     lifter = _Lifter(A, B, T_u)
-    krylov = _krylov(A, B, n * T_u)
+    krylov = _krylov(A, B)
     choices = []
     for indices in _compositions(n, m):
         lengths = _hold_lengths(indices)
@@ -374,7 +395,7 @@ class MultirateFeedforward:
                     f"{[s for s in indices if s and N % s]}; choose indices that divide N"
                 )
             _check_controllable(A_c, B_c)
-            if not _independent(_krylov(A_c, B_c, n * T_u), indices):
+            if not _independent(_krylov(A_c, B_c), indices):
                 raise InadmissibleIndicesError(
                     f"indices {indices}: the vectors A^k b_l, k < sigma_l, are linearly "
                     "dependent, eq. (40); see mrff.admissible_indices for the valid choices"
@@ -453,8 +474,11 @@ class MultirateFeedforward:
             raise DimensionError(
                 f"lifted_inputs has shape {lifted.shape} but should be (frames, {n})"
             )
-        padded = np.hstack([lifted, np.zeros((lifted.shape[0], 1))])
-        values = padded[:, self._slots].reshape(-1, self.n_inputs)
+        # one gather along the contiguous rows (np.take is ~4x faster than fancy indexing
+        # with a 2-D index); the zero column is appended only when an input is unused
+        if np.any(self._slots == n):
+            lifted = np.hstack([lifted, np.zeros((lifted.shape[0], 1))])
+        values = lifted.take(self._slots.reshape(-1), axis=1).reshape(-1, self.n_inputs)
         return FeedforwardSignal.from_array(
             values,
             T_u=self.T_u,
@@ -579,7 +603,7 @@ class MultirateFeedforward:
         first, last = self.frame_range(state_trajectory, duration=duration)
         t0 = float(reference.start)
         instants = t0 + np.arange(first, last + 1) * self.T_f
-        desired = np.array(state_trajectory(instants), dtype=float)
+        desired = np.asarray(state_trajectory(instants), dtype=float)
         n = self.n_states
         if desired.shape != (instants.size, n):
             raise DimensionError(
@@ -587,7 +611,8 @@ class MultirateFeedforward:
             )
         previous = desired[:-1].copy()
         previous[0] = 0.0  # rest start, the plant is at x = 0 at the first frame
-        # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve
-        right = desired[1:] - previous @ self.A.T
+        # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve (a C-ordered A^T:
+        # numpy's matmul of a tall array with a small transposed matrix is much slower)
+        right = desired[1:] - previous @ np.ascontiguousarray(self.A.T)
         lifted = scipy.linalg.lu_solve(self._lu, right.T).T
         return self.unlift(lifted, start=float(instants[0]))
