@@ -163,7 +163,10 @@ def simulate(
     Phi, Gamma = zoh_matrices(A, B, T_u)
     states = propagate(Phi, Gamma, u, x0)
     held = np.vstack([u, np.zeros((1, m))])
-    outputs = states @ C.T + held @ D.T
+    # contiguous right operands: numpy's matmul of a tall array with a small transposed
+    # (F-ordered) matrix is ~30x slower than with a C-ordered copy
+    C_T, D_T = np.ascontiguousarray(C.T), np.ascontiguousarray(D.T)
+    outputs = states @ C_T + held @ D_T
     times = t_start + np.arange(K + 1) * T_u
 
     extra_times = extra_states = extra_outputs = None
@@ -171,13 +174,13 @@ def simulate(
         offsets = np.arange(1, intersample + 1) * (T_u / (intersample + 1))
         Phis, Gammas = _zoh_batch(A, B, offsets)  # (q, n, n), (q, n, m)
         # (K, q, n): Phi(tau_j) x[k] + Gamma(tau_j) u[k] for every k and j at once
-        extra_states = (states[:-1] @ Phis.reshape(-1, n).T + u @ Gammas.reshape(-1, m).T).reshape(
-            K * intersample, n
-        )
+        Phis_T = np.ascontiguousarray(Phis.reshape(-1, n).T)
+        Gammas_T = np.ascontiguousarray(Gammas.reshape(-1, m).T)
+        extra_states = (states[:-1] @ Phis_T + u @ Gammas_T).reshape(K * intersample, n)
         extra_inputs = np.repeat(u, intersample, axis=0)
         steps = np.arange(K)[:, None] + np.arange(1, intersample + 1)[None, :] / (intersample + 1)
         extra_times = (t_start + steps * T_u).reshape(-1)
-        extra_outputs = extra_states @ C.T + extra_inputs @ D.T
+        extra_outputs = extra_states @ C_T + extra_inputs @ D_T
     elif t_eval is not None:
         extra_times = times_array(t_eval, "t_eval")
         end = float(times[-1])
@@ -194,22 +197,29 @@ def simulate(
         extra_states = np.einsum("kij,kj->ki", Phis, states[k]) + np.einsum(
             "kij,kj->ki", Gammas, extra_inputs
         )
-        extra_outputs = extra_states @ C.T + extra_inputs @ D.T
+        extra_outputs = extra_states @ C_T + extra_inputs @ D_T
 
     return SimulationResult(
-        times=read_only(times),
-        states=read_only(states),
-        outputs=read_only(outputs),
-        inputs=read_only(u),
+        times=_freeze(times),
+        states=_freeze(states),
+        outputs=_freeze(outputs),
+        inputs=u,  # the signal's own read-only array
         T_u=T_u,
         samples_per_frame=signal.samples_per_frame,
         state_names=tuple(continuous.state_labels),
         input_names=tuple(continuous.input_labels),
         output_names=tuple(continuous.output_labels),
-        intersample_times=None if extra_times is None else read_only(extra_times),
-        intersample_states=None if extra_states is None else read_only(extra_states),
-        intersample_outputs=None if extra_outputs is None else read_only(extra_outputs),
+        intersample_times=_freeze(extra_times),
+        intersample_states=_freeze(extra_states),
+        intersample_outputs=_freeze(extra_outputs),
     )
+
+
+def _freeze(array: np.ndarray | None) -> np.ndarray | None:
+    """Make an array this module created read-only, without a copy."""
+    if array is not None:
+        array.setflags(write=False)
+    return array
 
 
 def _zoh_batch(A: np.ndarray, B: np.ndarray, offsets: np.ndarray):
