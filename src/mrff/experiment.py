@@ -994,10 +994,12 @@ def write_experiment(
     }
     written = []
     for key, figure in figures.items():
-        for suffix in ("png", "svg"):
-            name = f"{names[key]}.{suffix}"
-            figure.savefig(folder / name, dpi=150 if suffix == "png" else None)
-            written.append(name)
+        figure.savefig(folder / f"{names[key]}.png", dpi=130, metadata={"Software": "mrff"})
+        # keep the layout the PNG solved (most of the drawing time) and write no date, so
+        # the same run gives the same SVG
+        figure.set_layout_engine("none")
+        figure.savefig(folder / f"{names[key]}.svg", metadata={"Date": None})
+        written += [f"{names[key]}.png", f"{names[key]}.svg"]
     document = {"experiment": summary, "monte_carlo": sweep_summary}
     _write_atomic(folder / "experiment.json", json.dumps(document, indent=2) + "\n")
     markdown = _markdown(summary, sweep_summary, {k: f"{v}.png" for k, v in names.items()})
