@@ -4,8 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from mrff.models import TwoDofStage
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _single_threaded_blas():
+    """One BLAS thread per test process: the matrices here are small, and pytest-xdist
+    already runs one process per core (oversubscribed BLAS threads make small LAPACK calls
+    orders of magnitude slower)."""
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 @pytest.fixture(scope="session")

@@ -12,6 +12,8 @@ import importlib
 import sys
 from collections.abc import Sequence
 
+from threadpoolctl import threadpool_limits
+
 from mrff.errors import MRFFError, MRFFTypeError
 
 __all__ = ["main"]
@@ -57,7 +59,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     arguments = parser.parse_args(argv)
     module = importlib.import_module(arguments._module)
     try:
-        return int(module.run(arguments) or 0)
+        # mrff's matrices are small (n <= a few hundred): a multi-threaded BLAS only adds
+        # synchronization, which on a loaded machine makes a 6x6 expm ~100x slower.
+        with threadpool_limits(limits=1, user_api="blas"):
+            return int(module.run(arguments) or 0)
     except (MRFFError, MRFFTypeError) as error:
         message = " ".join(str(error).split())
         print(f"mrff {arguments.command}: error: {message}", file=sys.stderr)
