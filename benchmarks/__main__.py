@@ -1,0 +1,77 @@
+"""``python -m benchmarks``: run every benchmark and write ``benchmarks/RESULTS.md``.
+
+Options: ``--quick`` (tiny sizes, for the smoke test), ``--output PATH``, ``--only NAME``
+(repeatable), ``--blas-threads N`` (default 1; ``0`` leaves the BLAS library's default).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+_BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+TOPICS = ("state_trajectory", "feedforward", "simulation", "design", "accuracy")
+
+
+def _arguments(argv):
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
+    parser.add_argument(
+        "--output", type=Path, default=Path(__file__).resolve().parent / "RESULTS.md"
+    )
+    parser.add_argument("--only", action="append", choices=TOPICS, help="run only these")
+    parser.add_argument("--repeats", type=int, default=5, help="best of this many (default 5)")
+    parser.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        help="BLAS threads for the measurements (default 1; 0 = the library default)",
+    )
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    arguments = _arguments(sys.argv[1:] if argv is None else argv)
+    original = dict(os.environ)
+    if arguments.blas_threads > 0:
+        # must happen before numpy is imported: OpenBLAS reads it once, at load time
+        if "numpy" in sys.modules:
+            print("benchmarks: numpy already imported, --blas-threads ignored", file=sys.stderr)
+        for name in _BLAS_VARIABLES:
+            os.environ[name] = str(arguments.blas_threads)
+    from benchmarks import _report
+    from benchmarks._common import Config
+
+    default_threads = {k: v for k, v in original.items() if k not in _BLAS_VARIABLES}
+    config = Config(
+        quick=arguments.quick,
+        repeats=max(1, arguments.repeats),
+        environment=default_threads if arguments.blas_threads > 0 else None,
+    )
+    topics = arguments.only or list(TOPICS)
+    begin = time.perf_counter()
+    sections = []
+    for topic in topics:
+        print(f"benchmarks: {topic} ...", flush=True)
+        module = __import__(f"benchmarks.{topic}", fromlist=["run"])
+        started = time.perf_counter()
+        section = module.run(config)
+        section.seconds = time.perf_counter() - started
+        print(f"benchmarks: {topic} done in {section.seconds:.1f} s", flush=True)
+        sections.append(section)
+    command = "python -m benchmarks " + " ".join(sys.argv[1:] if argv is None else argv)
+    text = _report.render(sections, config, arguments, command.strip(), time.perf_counter() - begin)
+    arguments.output.parent.mkdir(parents=True, exist_ok=True)
+    arguments.output.write_text(text)
+    print(f"benchmarks: wrote {arguments.output}")
+    for section in sections:
+        for target in section.targets:
+            print(f"  {'PASS' if target.passed else 'MISS'}  {target.name}: {target.measured}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

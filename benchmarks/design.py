@@ -1,0 +1,185 @@
+"""Design scaling: ``state_trajectory`` + ``MultirateFeedforward`` construction for random
+stable plants, n = 4..200 states, m = 1..8 inputs (= outputs).
+
+The default index choice enumerates every composition of n into m parts (``admissible_
+indices``): C(n + m - 1, m - 1) candidates, combinatorial, refused above 200,000. So the
+design is timed with explicit indices (the most even admissible hold pattern: every
+sigma_l divides N = max sigma_l) and, where the candidate count is small, also with the
+default search.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+
+import control
+import numpy as np
+
+import mrff
+from benchmarks._common import Config, Section, Target, best_of, seconds
+from mrff.errors import MRFFError
+
+TARGET_N, TARGET_M, TARGET_SECONDS = 100, 6, 1.0
+T_U = 200e-6
+DEFAULT_SEARCH_LIMIT = 2_000  # candidates; above this the default search is not timed
+
+
+def random_plant(n: int, m: int, rng: np.random.Generator) -> control.StateSpace:
+    """A random stable, square, strictly proper plant with n states: lightly damped modes
+    (damping ratio 0.005..0.2) with natural frequencies spread uniformly over
+    [0.02, 0.9] pi / T_u, one real pole in [-1000, -100] rad/s when n is odd, in a random
+    orthogonal basis, Gaussian B and C. Spreading the modes over the Nyquist band keeps the
+    lifted B (a Krylov matrix of e^{A T}) invertible up to n = 200; bunched poles make any
+    lifted B numerically singular, whatever the software."""
+    blocks = []
+    if n % 2:
+        blocks.append(np.array([[-rng.uniform(100.0, 1000.0)]]))
+    for _ in range(n // 2):
+        omega = rng.uniform(0.02, 0.9) * np.pi / T_U
+        zeta = 10 ** rng.uniform(np.log10(0.005), np.log10(0.2))
+        real, imag = -zeta * omega, omega * np.sqrt(1.0 - zeta**2)
+        blocks.append(np.array([[real, imag], [-imag, real]]))
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    A = Q @ scipy_block_diag(blocks) @ Q.T
+    return control.ss(A, rng.standard_normal((n, m)), rng.standard_normal((m, n)), 0)
+
+
+def scipy_block_diag(blocks):
+    import scipy.linalg
+
+    return scipy.linalg.block_diag(*blocks)
+
+
+def even_indices(n: int, m: int) -> tuple[int, ...]:
+    """The most even ``(sigma_1..sigma_m)``, all >= 1, summing to n, each dividing N = max."""
+    for N in range(math.ceil(n / m), n + 1):
+        divisors = [d for d in range(N, 0, -1) if N % d == 0]
+        # greedy from the largest divisor, then fix up: try k copies of N first
+        for copies in range(1, m + 1):
+            rest, slots = n - copies * N, m - copies
+            if rest < slots or (slots == 0 and rest != 0):
+                continue
+            chosen = _fill(rest, slots, divisors[1:] if copies else divisors)
+            if chosen is not None:
+                return tuple([N] * copies + chosen)
+    raise ValueError(f"no index choice for n = {n}, m = {m}")
+
+
+def _fill(total: int, slots: int, divisors: list[int]) -> list[int] | None:
+    if slots == 0:
+        return [] if total == 0 else None
+    for d in divisors:
+        if d * slots >= total >= slots and total - d >= slots - 1:
+            rest = _fill(total - d, slots - 1, [x for x in divisors if x <= d])
+            if rest is not None:
+                return [d, *rest]
+    return None
+
+
+def _design(plant, reference, indices):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mrff.MRFFWarning)
+        trajectory = mrff.state_trajectory(plant, reference)
+        design = mrff.MultirateFeedforward(plant, T_u=T_U, indices=indices)
+    return trajectory, design
+
+
+def run(config: Config) -> Section:
+    section = Section("Design scaling")
+    orders = config.pick([4, 10, 20, 50, 100, 200], [4, 6])
+    inputs = config.pick([1, 2, 4, 6, 8], [1, 2])
+    rng = np.random.default_rng(2024)
+    rows, target_time = [], None
+    for n in orders:
+        for m in inputs:
+            if m >= n:
+                continue
+            plant = random_plant(n, m, rng)
+            reference = mrff.point_to_point([1e-4] * m, 0.02)
+            indices = even_indices(n, m)
+            repeats = 1 if n >= 100 and (n, m) != (TARGET_N, TARGET_M) else config.repeats
+            repeats = min(repeats, 3) if n >= 50 else repeats
+            try:
+                begin = time.perf_counter()
+                trajectory, _ = _design(plant, reference, indices)
+                one = time.perf_counter() - begin
+                st_time, _ = best_of(lambda p=plant, r=reference: _st(p, r), repeats)
+                ff_time, design = best_of(lambda p=plant, i=indices: _ff(p, i), repeats)
+                total = min(one, st_time + ff_time)
+                cond = f"{design.condition_number:.1e}"
+            except MRFFError as exc:
+                rows.append(
+                    [str(n), str(m), str(indices), f"failed: {type(exc).__name__}: {str(exc)[:80]}"]
+                )
+                continue
+            candidates = math.comb(n + m - 1, m - 1)
+            if candidates <= DEFAULT_SEARCH_LIMIT:
+                search, _ = best_of(
+                    lambda p=plant: _quiet(lambda: mrff.admissible_indices(p, T_u=T_U)),
+                    1 if n >= 50 else min(3, repeats),
+                )
+                default = seconds(st_time + search + ff_time)
+            else:
+                default = f"not timed ({candidates:,} candidates)"
+            if (n, m) == (TARGET_N, TARGET_M):
+                target_time = total
+            rows.append(
+                [
+                    str(n),
+                    str(m),
+                    str(indices),
+                    seconds(st_time),
+                    seconds(ff_time),
+                    seconds(total),
+                    cond,
+                    f"{trajectory.preactuation:.3g} s",
+                    default,
+                ]
+            )
+    section.text(
+        f"Random stable plants (seeded), T_u = {T_U * 1e6:g} us, a 7th-order point-to-point "
+        "reference on every output. Explicit even indices; the last column adds the default "
+        f"admissible-index search where it has at most {DEFAULT_SEARCH_LIMIT:,} candidates "
+        "(the library refuses above 200,000)."
+    )
+    section.table(
+        [
+            "n",
+            "m",
+            "indices",
+            "state_trajectory",
+            "MultirateFeedforward",
+            "design total",
+            "cond(lifted B)",
+            "preactuation",
+            "with default index search",
+        ],
+        rows,
+    )
+    if not config.quick and target_time is not None:
+        section.targets.append(
+            Target(
+                "design n = 100, m = 6 (explicit indices)",
+                seconds(target_time),
+                f"<= {seconds(TARGET_SECONDS)}",
+                target_time <= TARGET_SECONDS,
+                "the default index search would enumerate 96,560,646 candidates (refused)",
+            )
+        )
+    return section
+
+
+def _quiet(function):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mrff.MRFFWarning)
+        return function()
+
+
+def _st(plant, reference):
+    return _quiet(lambda: mrff.state_trajectory(plant, reference))
+
+
+def _ff(plant, indices):
+    return _quiet(lambda: mrff.MultirateFeedforward(plant, T_u=T_U, indices=indices))
