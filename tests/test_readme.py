@@ -1,0 +1,50 @@
+"""The README's examples run and say what they claim."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _python_blocks() -> list[str]:
+    text = (ROOT / "README.md").read_text()
+    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
+def test_readme_python_example_tracks_perfectly(capsys):
+    blocks = _python_blocks()
+    assert blocks, "the README has a python example"
+    namespace: dict = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)
+    errors = namespace["errors"]
+    np.testing.assert_array_less(errors.frame, 1e-12 * 100e-6)
+    assert np.all(errors.intersample > 1e3 * errors.frame)  # intersample is not exact
+
+
+def test_quickstart_matches_readme_example():
+    script = (ROOT / "examples" / "quickstart.py").read_text()
+    block = _python_blocks()[0]
+    for line in block.splitlines()[:-1]:  # the README prints less than the script
+        assert line in script, f"README line not in examples/quickstart.py: {line}"
+    completed = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "quickstart.py")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert completed.returncode == 0, completed.stderr
+    assert "indices (2, 2)" in completed.stdout
+
+
+def test_readme_quick_start_has_two_commands_and_ci_runs_the_test_one():
+    text = (ROOT / "README.md").read_text()
+    quick = text.split("## Quick start", 1)[1].split("##", 1)[0]
+    commands = re.findall(r"^python3 dev\.py \w+", quick, flags=re.M)
+    assert commands == ["python3 dev.py reproduce", "python3 dev.py test"]
+    assert "python3 dev.py test" in (ROOT / ".ci" / "run").read_text()
