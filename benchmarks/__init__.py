@@ -11,6 +11,6 @@ per measured topic:
 - :mod:`benchmarks.design`: design time for random stable plants, n = 4..200, m = 1..8;
 - :mod:`benchmarks.accuracy`: frame-instant error against T_u and the lifted B's condition.
 
-This package must not import numpy at import time: ``__main__`` sets the BLAS thread count
-before numpy is loaded.
+The measurements run with one BLAS thread (threadpoolctl) unless ``--blas-threads`` says
+otherwise; see RESULTS.md for why.
 """

@@ -12,7 +12,6 @@ import sys
 import time
 from pathlib import Path
 
-_BLAS_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 TOPICS = ("state_trajectory", "feedforward", "simulation", "design", "accuracy")
 
 
@@ -35,22 +34,24 @@ def _arguments(argv):
 
 def main(argv=None) -> int:
     arguments = _arguments(sys.argv[1:] if argv is None else argv)
-    original = dict(os.environ)
-    if arguments.blas_threads > 0:
-        # must happen before numpy is imported: OpenBLAS reads it once, at load time
-        if "numpy" in sys.modules:
-            print("benchmarks: numpy already imported, --blas-threads ignored", file=sys.stderr)
-        for name in _BLAS_VARIABLES:
-            os.environ[name] = str(arguments.blas_threads)
-    from benchmarks import _report
+    from threadpoolctl import threadpool_limits
+
     from benchmarks._common import Config
 
-    default_threads = {k: v for k, v in original.items() if k not in _BLAS_VARIABLES}
     config = Config(
         quick=arguments.quick,
         repeats=max(1, arguments.repeats),
-        environment=default_threads if arguments.blas_threads > 0 else None,
+        # a fresh process without the limit, for one comparison row
+        environment=dict(os.environ) if arguments.blas_threads > 0 else None,
     )
+    limits = arguments.blas_threads if arguments.blas_threads > 0 else None
+    with threadpool_limits(limits=limits, user_api="blas"):
+        return _run(arguments, config, argv)
+
+
+def _run(arguments, config, argv) -> int:
+    from benchmarks import _report
+
     topics = arguments.only or list(TOPICS)
     begin = time.perf_counter()
     sections = []

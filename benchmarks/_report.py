@@ -68,8 +68,7 @@ def render(sections, config, arguments, command: str, total: float) -> str:
         + f", mrff {_version('mrff')}",
         "- BLAS threads: "
         + (
-            f"{arguments.blas_threads} (OPENBLAS_NUM_THREADS/OMP_NUM_THREADS set by the "
-            "benchmark before numpy is loaded)"
+            f"{arguments.blas_threads} (threadpoolctl, as the CLI and the test suite do)"
             if arguments.blas_threads > 0
             else "library default"
         ),
@@ -77,8 +76,9 @@ def render(sections, config, arguments, command: str, total: float) -> str:
         "Why one BLAS thread: on this 2-core machine with other load, OpenBLAS's default "
         "(2 threads) made tall-skinny products such as `(2x10^6, 4) @ (4, 4)` 10-20x slower "
         "(1.4 s instead of 66 ms, measured), and a 100-state design 7.8 s instead of 0.46 s. "
-        "The threads wait for a busy core. Library users on shared machines should set "
-        "`OPENBLAS_NUM_THREADS=1` (the test suite leaves the variable alone).",
+        "The threads wait for a busy core. The `mrff` CLI and the test suite limit BLAS to one "
+        "thread (threadpoolctl); library users on shared machines should do the same "
+        "(threadpoolctl or OPENBLAS_NUM_THREADS=1).",
         "",
     ]
     targets = [target for section in sections for target in section.targets]

@@ -611,8 +611,7 @@ class MultirateFeedforward:
             )
         previous = desired[:-1].copy()
         previous[0] = 0.0  # rest start, the plant is at x = 0 at the first frame
-        # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve (a C-ordered A^T:
-        # numpy's matmul of a tall array with a small transposed matrix is much slower)
-        right = desired[1:] - previous @ np.ascontiguousarray(self.A.T)
+        # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve
+        right = desired[1:] - previous @ self.A.T
         lifted = scipy.linalg.lu_solve(self._lu, right.T).T
         return self.unlift(lifted, start=float(instants[0]))

@@ -114,8 +114,12 @@ class FeedforwardSignal:
             raise DimensionError(f"{len(names)} input_names given for {m} inputs")
         object.__setattr__(self, "T_u", T_u)
         object.__setattr__(self, "samples_per_frame", N)
-        object.__setattr__(self, "times", read_only(grid))
-        object.__setattr__(self, "values", read_only(values))
+        # grid and values are fresh arrays (finite_array copies): freeze them in place
+        # rather than copying again, which costs ~10 ms per 10^6 samples
+        grid.setflags(write=False)
+        values.setflags(write=False)
+        object.__setattr__(self, "times", grid)
+        object.__setattr__(self, "values", values)
         object.__setattr__(self, "input_names", names)
 
     @classmethod

@@ -163,9 +163,7 @@ def simulate(
     Phi, Gamma = zoh_matrices(A, B, T_u)
     states = propagate(Phi, Gamma, u, x0)
     held = np.vstack([u, np.zeros((1, m))])
-    # contiguous right operands: numpy's matmul of a tall array with a small transposed
-    # (F-ordered) matrix is ~30x slower than with a C-ordered copy
-    C_T, D_T = np.ascontiguousarray(C.T), np.ascontiguousarray(D.T)
+    C_T, D_T = C.T, D.T
     outputs = states @ C_T + held @ D_T
     times = t_start + np.arange(K + 1) * T_u
 
@@ -174,8 +172,8 @@ def simulate(
         offsets = np.arange(1, intersample + 1) * (T_u / (intersample + 1))
         Phis, Gammas = _zoh_batch(A, B, offsets)  # (q, n, n), (q, n, m)
         # (K, q, n): Phi(tau_j) x[k] + Gamma(tau_j) u[k] for every k and j at once
-        Phis_T = np.ascontiguousarray(Phis.reshape(-1, n).T)
-        Gammas_T = np.ascontiguousarray(Gammas.reshape(-1, m).T)
+        Phis_T = Phis.reshape(-1, n).T
+        Gammas_T = Gammas.reshape(-1, m).T
         extra_states = (states[:-1] @ Phis_T + u @ Gammas_T).reshape(K * intersample, n)
         extra_inputs = np.repeat(u, intersample, axis=0)
         steps = np.arange(K)[:, None] + np.arange(1, intersample + 1)[None, :] / (intersample + 1)
