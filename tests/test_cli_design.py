@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import scipy.io
 
-import mrff.files as files
+from _write_faults import fail_replace_at
 from mrff.cli import main
 from mrff.files import read_feedforward, read_reference_csv
 from mrff.models import TwoDofStage
@@ -205,16 +205,7 @@ def test_bad_invocations_one_line_exit_2_nothing_written(tmp_path, capsys, argv,
 
 
 def test_failed_write_leaves_nothing(tmp_path, capsys, monkeypatch):
-    calls = []
-    real_replace = os.replace
-
-    def failing_replace(source, target):
-        calls.append(target)
-        if len(calls) == 2:
-            raise OSError(28, "No space left on device", str(target))
-        real_replace(source, target)
-
-    monkeypatch.setattr(files.os, "replace", failing_replace)
+    fail_replace_at(monkeypatch, 2)
     out_dir = tmp_path / "new" / "tables"
     code = main(["design", STAGE, "--out-dir", str(out_dir)])
     captured = capsys.readouterr()

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 import scipy.io
 
-import mrff.files as files
+import mrff._atomic as atomic
+import mrff._tables as tables
+from _write_faults import fail_replace_at
 from mrff.errors import FileFormatError, ParameterError
 from mrff.files import (
     read_design_file,
@@ -149,6 +151,14 @@ def _write(tmp_path, name, text):
     return path
 
 
+def _assert_bad_file(reader, tmp_path, name, text, match):
+    """``reader`` refuses the file ``name`` holding ``text`` with a message naming it."""
+    path = _write(tmp_path, name, text)
+    with pytest.raises(FileFormatError, match=match) as raised:
+        reader(path)
+    assert str(path) in str(raised.value)
+
+
 _PLANT = "[plant]\nA = [[0, 1], [-4, -1]]\nB = [[0], [1]]\nC = [[1, 0]]\n"
 BAD_PLANT_FILES = [
     ("plant.txt", "A = 1", r"unknown extension '\.txt'.*expected one of \.toml, \.npz, \.mat"),
@@ -182,10 +192,7 @@ BAD_PLANT_FILES = [
 
 @pytest.mark.parametrize(("name", "text", "match"), BAD_PLANT_FILES)
 def test_bad_plant_files(tmp_path, name, text, match):
-    path = _write(tmp_path, name, text)
-    with pytest.raises(FileFormatError, match=match) as raised:
-        read_design_file(path)
-    assert str(path) in str(raised.value)  # the message names the file
+    _assert_bad_file(read_design_file, tmp_path, name, text, match)
 
 
 def test_bad_npz_and_mat_contents(tmp_path):
@@ -323,10 +330,7 @@ BAD_REFERENCE_FILES = [
 
 @pytest.mark.parametrize(("name", "text", "match"), BAD_REFERENCE_FILES)
 def test_bad_reference_files(tmp_path, name, text, match):
-    path = _write(tmp_path, name, text)
-    with pytest.raises(FileFormatError, match=match) as raised:
-        read_reference_csv(path)
-    assert str(path) in str(raised.value)
+    _assert_bad_file(read_reference_csv, tmp_path, name, text, match)
 
 
 # ---- feedforward tables -----------------------------------------------------------------
@@ -435,16 +439,7 @@ def test_written_file_has_ordinary_permissions(tmp_path, signal):
 
 
 def test_failed_rename_leaves_no_file(tmp_path, signal, monkeypatch):
-    calls = []
-    real_replace = os.replace
-
-    def failing_replace(source, target):
-        calls.append(target)
-        if len(calls) == 3:
-            raise OSError(28, "No space left on device")
-        real_replace(source, target)
-
-    monkeypatch.setattr(files.os, "replace", failing_replace)
+    calls = fail_replace_at(monkeypatch, 3)
     paths = [tmp_path / f"u.{ext}" for ext in ("csv", "npz", "mat", "h")]
     with pytest.raises(OSError, match="No space left"):
         write_feedforward_tables(paths, signal)
@@ -456,7 +451,7 @@ def test_failed_serialization_leaves_no_file(tmp_path, signal, monkeypatch):
     def broken(*args):
         raise RuntimeError("serializer broke")
 
-    monkeypatch.setitem(files._TABLE_WRITERS, ".h", broken)
+    monkeypatch.setitem(tables._TABLE_WRITERS, ".h", broken)
     paths = [tmp_path / "u.csv", tmp_path / "u.h"]
     with pytest.raises(RuntimeError, match="serializer broke"):
         write_feedforward_tables(paths, signal)
@@ -467,7 +462,7 @@ def test_failed_temporary_write_leaves_no_file(tmp_path, signal, monkeypatch):
     def failing_fsync(descriptor):
         raise OSError(5, "Input/output error")
 
-    monkeypatch.setattr(files.os, "fsync", failing_fsync)
+    monkeypatch.setattr(atomic.os, "fsync", failing_fsync)
     with pytest.raises(OSError, match="Input/output error"):
         write_feedforward(tmp_path / "u.npz", signal)
     assert list(tmp_path.iterdir()) == []
@@ -476,7 +471,7 @@ def test_failed_temporary_write_leaves_no_file(tmp_path, signal, monkeypatch):
 def test_existing_table_is_replaced_only_on_success(tmp_path, signal, monkeypatch):
     target = tmp_path / "u.csv"
     target.write_text("old contents")
-    monkeypatch.setattr(files.os, "fsync", lambda descriptor: (_ for _ in ()).throw(OSError()))
+    monkeypatch.setattr(atomic.os, "fsync", lambda descriptor: (_ for _ in ()).throw(OSError()))
     with pytest.raises(OSError):
         write_feedforward(target, signal)
     assert target.read_text() == "old contents"
@@ -516,9 +511,7 @@ BAD_TABLES = [
 
 @pytest.mark.parametrize(("name", "text", "match"), BAD_TABLES)
 def test_bad_tables(tmp_path, name, text, match):
-    path = _write(tmp_path, name, text)
-    with pytest.raises(FileFormatError, match=match):
-        read_feedforward(path)
+    _assert_bad_file(read_feedforward, tmp_path, name, text, match)
 
 
 def test_bad_npz_and_mat_tables(tmp_path):

@@ -1,0 +1,72 @@
+"""Atomic file writes: all targets appear complete, or none does.
+
+Each file is first written in full to a temporary file in its target's directory (same
+file system, so the rename is atomic), flushed and ``fsync``-ed; only when every one is
+complete are they renamed onto the targets with :func:`os.replace`. On any failure the
+temporary files, and the targets already renamed in the same call, are removed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import tempfile
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+__all__ = ["atomic_file", "write_all"]
+
+
+def write_all(paths: Sequence[Path], contents: Sequence[bytes]) -> tuple[Path, ...]:
+    temporaries: list[str] = []
+    placed: list[Path] = []
+    try:
+        for path, data in zip(paths, contents, strict=True):
+            temporaries.append(_write_temporary(path, data))
+        for temporary, path in zip(temporaries, paths, strict=True):
+            os.replace(temporary, path)
+            placed.append(path)
+    except BaseException:
+        for temporary in temporaries:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(temporary)
+        for path in placed:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
+        raise
+    return tuple(paths)
+
+
+def _write_temporary(path: Path, data: bytes) -> str:
+    descriptor, temporary = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
+    )
+    try:
+        with os.fdopen(descriptor, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        # mkstemp makes the file private (0600); give it the mode a plain open() would
+        os.chmod(temporary, _file_mode(path))
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(temporary)
+        raise
+    return temporary
+
+
+def _file_mode(path: Path) -> int:
+    try:
+        return path.stat().st_mode & 0o777  # keep the mode of the file being replaced
+    except OSError:
+        mask = os.umask(0)
+        os.umask(mask)
+        return 0o666 & ~mask
+
+
+@contextlib.contextmanager
+def atomic_file(path: Path) -> Iterator[io.BytesIO]:
+    buffer = io.BytesIO()
+    yield buffer
+    write_all([path], [buffer.getvalue()])

@@ -1,0 +1,318 @@
+"""Plant files: TOML (``[plant]``, ``[reference]``, ``[design]``), ``.npz`` and ``.mat``.
+
+Public through :mod:`mrff.files` (:func:`read_plant`, :func:`read_design_file`).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import control
+import numpy as np
+
+from mrff._file_readers import (
+    MATRIX_KEYS,
+    brief,
+    check_extension,
+    fail,
+    name_list,
+    read_mat,
+    read_npz,
+)
+from mrff._reference_files import check_reference_outputs, read_reference_csv
+from mrff.errors import MRFFError
+from mrff.plant import as_plant
+from mrff.reference import Reference, point_to_point
+
+__all__ = ["PLANT_EXTENSIONS", "DesignFile", "read_design_file", "read_plant"]
+
+PLANT_EXTENSIONS = (".toml", ".npz", ".mat")
+
+_NAME_KEYS = ("inputs", "outputs", "states", "input_units", "output_units", "state_units")
+_PLANT_KEYS = (*MATRIX_KEYS, *_NAME_KEYS, "name")
+_REFERENCE_KEYS = ("stroke", "duration", "order", "t0", "file")
+_DESIGN_KEYS = ("T_u", "indices", "duration")
+_TOP_KEYS = ("plant", "reference", "design", "title", "description")
+
+
+@dataclass(frozen=True)
+class DesignFile:
+    """What a plant file holds: the plant and, from a TOML file, a reference and options.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The file read.
+    plant : control.StateSpace
+        The labelled continuous-time plant, in the file's realization.
+    input_units, output_units, state_units : tuple of str or None
+        Units of the signals (e.g. ``"N"``, ``"m"``), when the file gives them.
+    reference : Reference or None
+        From the TOML ``[reference]`` table (point-to-point moves or a knot CSV file).
+    T_u : float or None
+        Input (hold) period in s from ``[design]``.
+    indices : tuple of int or None
+        Controllability indices ``(sigma_1, ..., sigma_m)`` from ``[design]``.
+    duration : float or None
+        Length in s after the reference start to design and verify, from ``[design]``.
+    """
+
+    path: Path
+    plant: control.StateSpace
+    input_units: tuple[str, ...] | None = None
+    output_units: tuple[str, ...] | None = None
+    state_units: tuple[str, ...] | None = None
+    reference: Reference | None = None
+    T_u: float | None = None
+    indices: tuple[int, ...] | None = None
+    duration: float | None = None
+
+
+def read_plant(path) -> control.StateSpace:
+    """Read a continuous-time plant from a ``.toml``, ``.npz`` or ``.mat`` file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A TOML file with a ``[plant]`` table, an ``.npz`` archive or a MATLAB (v4-v7)
+        ``.mat`` file, holding ``A`` ``(n, n)``, ``B`` ``(n, m)``, ``C`` ``(p, n)`` and
+        optionally ``D`` ``(p, m)``, plus optional name lists ``inputs``, ``outputs``,
+        ``states`` (see ``docs/file-formats.md``).
+
+    Returns
+    -------
+    control.StateSpace
+        Labelled by :func:`mrff.plant.as_plant`; the realization is the file's.
+
+    Raises
+    ------
+    FileFormatError
+        For an unknown extension, a file that cannot be parsed, a missing matrix, a
+        non-numeric entry, shapes that do not fit or names of the wrong count.
+    FileNotFoundError
+        If the file does not exist.
+    """
+    return read_design_file(path).plant
+
+
+def read_design_file(path) -> DesignFile:
+    """Read a plant file and, for TOML, its ``[reference]`` and ``[design]`` tables.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.toml``, ``.npz`` or ``.mat`` (see :func:`read_plant`). In a TOML file,
+        ``[reference]`` holds either point-to-point moves (``stroke`` (p values, SI),
+        ``duration`` (s), optional ``order`` (odd, default 7) and ``t0`` (s, default 0);
+        see :func:`mrff.point_to_point`) or ``file = "knots.csv"`` (a knot table, relative
+        to the TOML file's folder; see :func:`read_reference_csv`). ``[design]`` holds
+        optional ``T_u`` (s), ``indices`` (list of int) and ``duration`` (s).
+
+    Returns
+    -------
+    DesignFile
+
+    Raises
+    ------
+    FileFormatError
+        As :func:`read_plant`, and for unknown keys, bad values in ``[reference]`` or
+        ``[design]``, or a reference whose output count or names differ from the plant's.
+    """
+    path = Path(path)
+    suffix = check_extension(path, PLANT_EXTENSIONS, "plant file")
+    if not path.is_file():
+        raise FileNotFoundError(2, "No such file", str(path))
+    if suffix == ".toml":
+        return _read_toml(path)
+    entries = read_npz(path) if suffix == ".npz" else read_mat(path)
+    plant, units = _plant_from_entries(path, entries, "file")
+    return DesignFile(path=path, plant=plant, **units)
+
+
+def _plant_from_entries(path: Path, entries: dict, where: str):
+    """Build the plant from raw entries (matrices as nested lists or arrays, names)."""
+    missing = [key for key in ("A", "B", "C") if key not in entries]
+    if missing:
+        raise fail(
+            path,
+            f"missing {', '.join(missing)} in the {where}: a plant needs matrices A (n x n), "
+            "B (n x m) and C (p x n), and optionally D (p x m)",
+        )
+    matrices = [_matrix(path, key, entries[key]) for key in MATRIX_KEYS if key in entries]
+    names = {key: name_list(path, key, entries[key]) for key in _NAME_KEYS if key in entries}
+    name = entries.get("name")
+    if name is not None and not isinstance(name, str):
+        name = name_list(path, "name", name)
+        name = name[0] if len(name) == 1 else None
+    try:
+        plant = as_plant(
+            tuple(matrices),
+            inputs=names.get("inputs"),
+            outputs=names.get("outputs"),
+            states=names.get("states"),
+            name=name or path.stem,
+        )
+    except MRFFError as error:
+        raise fail(path, f"{error}") from error
+    counts = {
+        "input_units": plant.ninputs,
+        "output_units": plant.noutputs,
+        "state_units": plant.nstates,
+    }
+    units = {}
+    for key, count in counts.items():
+        if key in names:
+            if len(names[key]) != count:
+                raise fail(path, f"{key} has {len(names[key])} entries for {count} signals")
+            units[key] = names[key]
+    for key in ("inputs", "outputs", "states"):
+        if key in names and len(set(names[key])) != len(names[key]):
+            raise fail(path, f"{key} has repeated names {list(names[key])}; names must differ")
+    return plant, units
+
+
+def _matrix(path: Path, key: str, value) -> np.ndarray:
+    """A real 2-D float matrix from nested lists or an array (1-D: one row or column)."""
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "biuf":
+        raise fail(path, f"{key} must be a real numeric matrix, got dtype {value.dtype}")
+    if isinstance(value, (str, bool)) or _has_non_numbers(value):
+        raise fail(
+            path, f"{key} must be a matrix of numbers (an array of rows), got {brief(value)}"
+        )
+    try:
+        array = np.array(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise fail(
+            path, f"{key} must be a rectangular matrix (rows of equal length) of numbers"
+        ) from error
+    if array.ndim == 0:
+        array = array.reshape(1, 1)
+    if array.ndim > 2:
+        raise fail(path, f"{key} must be 2-D, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise fail(path, f"{key} contains NaN or infinity; give finite numbers")
+    return array
+
+
+def _has_non_numbers(value) -> bool:
+    if isinstance(value, np.ndarray):
+        return False
+    if isinstance(value, (list, tuple)):
+        return any(_has_non_numbers(item) for item in value)
+    return isinstance(value, bool) or not isinstance(value, (int, float))
+
+
+def _read_toml(path: Path) -> DesignFile:
+    try:
+        with path.open("rb") as handle:
+            document = tomllib.load(handle)
+    except tomllib.TOMLDecodeError as error:
+        raise fail(path, f"not valid TOML: {error}") from error
+    except UnicodeDecodeError as error:
+        raise fail(path, "not valid TOML: the file is not UTF-8 text") from error
+    _known_keys(path, document, _TOP_KEYS, "the top level")
+    plant_table = document.get("plant")
+    if not isinstance(plant_table, dict):
+        raise fail(
+            path,
+            "missing [plant] table: give A, B, C (and optional D, inputs, outputs, states) "
+            "under [plant]",
+        )
+    _known_keys(path, plant_table, _PLANT_KEYS, "[plant]")
+    plant, units = _plant_from_entries(path, plant_table, "[plant] table")
+    design = document.get("design", {})
+    if not isinstance(design, dict):
+        raise fail(path, "design must be a table [design]")
+    _known_keys(path, design, _DESIGN_KEYS, "[design]")
+    T_u = _positive(path, "[design] T_u", design["T_u"], "s") if "T_u" in design else None
+    duration = (
+        _positive(path, "[design] duration", design["duration"], "s")
+        if "duration" in design
+        else None
+    )
+    indices = None
+    if "indices" in design:
+        indices = design["indices"]
+        if not (
+            isinstance(indices, list)
+            and indices
+            and all(isinstance(i, int) and not isinstance(i, bool) for i in indices)
+        ):
+            raise fail(path, f"[design] indices must be a list of integers, got {brief(indices)}")
+        indices = tuple(indices)
+    reference = None
+    if "reference" in document:
+        reference = _reference_from_toml(path, document["reference"], plant)
+    return DesignFile(
+        path=path,
+        plant=plant,
+        reference=reference,
+        T_u=T_u,
+        indices=indices,
+        duration=duration,
+        **units,
+    )
+
+
+def _known_keys(path: Path, table: dict, allowed: Sequence[str], where: str) -> None:
+    unknown = sorted(set(table) - set(allowed))
+    if unknown:
+        raise fail(
+            path,
+            f"unknown key(s) {', '.join(unknown)} in {where}; expected only {', '.join(allowed)}",
+        )
+
+
+def _positive(path: Path, key: str, value, unit: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise fail(path, f"{key} must be a number in {unit}, got {brief(value)}")
+    if not math.isfinite(value) or value <= 0:
+        raise fail(path, f"{key} must be a positive finite number in {unit}, got {value}")
+    return float(value)
+
+
+def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Reference:
+    if not isinstance(table, dict):
+        raise fail(path, "reference must be a table [reference]")
+    _known_keys(path, table, _REFERENCE_KEYS, "[reference]")
+    outputs = tuple(plant.output_labels)
+    if "file" in table:
+        if set(table) != {"file"}:
+            raise fail(path, "[reference] gives either file = '...csv' or moves, not both")
+        if not isinstance(table["file"], str):
+            raise fail(path, "[reference] file must be a string (a CSV path)")
+        reference = read_reference_csv(path.parent / table["file"])
+        check_reference_outputs(reference, outputs, source=path)
+        return reference
+    missing = [key for key in ("stroke", "duration") if key not in table]
+    if missing:
+        raise fail(
+            path,
+            f"[reference] is missing {', '.join(missing)}: give stroke = [one value per "
+            "output, SI units] and duration (s), or file = 'reference.csv'",
+        )
+    stroke = table["stroke"]
+    if isinstance(stroke, (int, float)) and not isinstance(stroke, bool):
+        stroke = [stroke]
+    stroke = _matrix(path, "[reference] stroke", stroke).reshape(-1)
+    if stroke.size != len(outputs):
+        raise fail(
+            path,
+            f"[reference] stroke has {stroke.size} values but the plant has {len(outputs)} "
+            f"outputs {list(outputs)}; give one per output",
+        )
+    duration = _positive(path, "[reference] duration", table["duration"], "s")
+    order = table.get("order", 7)
+    if isinstance(order, bool) or not isinstance(order, int):
+        raise fail(path, f"[reference] order must be an odd integer, got {brief(order)}")
+    t0 = table.get("t0", 0.0)
+    if isinstance(t0, bool) or not isinstance(t0, (int, float)) or not math.isfinite(t0):
+        raise fail(path, f"[reference] t0 must be a finite number in s, got {brief(t0)}")
+    try:
+        return point_to_point(stroke, duration, order=order, t0=float(t0), names=outputs)
+    except MRFFError as error:
+        raise fail(path, f"[reference]: {error}") from error

@@ -1,0 +1,175 @@
+"""References as knot tables (CSV): value and derivatives of each output at each knot.
+
+Between consecutive knots each output is the unique polynomial that matches the table at
+both ends (:func:`scipy.interpolate.BPoly.from_derivatives`), so a knot table defines a
+piecewise-polynomial :class:`~mrff.reference.Reference` exactly. Public through
+:mod:`mrff.files`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import scipy.interpolate
+
+from mrff._atomic import atomic_file
+from mrff._file_readers import check_extension, fail, numeric_rows, read_csv_rows
+from mrff.errors import ParameterError
+from mrff.reference import Reference
+
+__all__ = ["check_reference_outputs", "read_reference_csv", "write_reference_csv"]
+
+_COLUMN = re.compile(r"^\s*([^\[\]:]+?)\s*(?::\s*d(\d+))?\s*(?:\[([^\]]*)\])?\s*$")
+
+
+def read_reference_csv(path) -> Reference:
+    """Read a piecewise-polynomial reference from a knot table (CSV).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A CSV file. Lines starting with ``#`` are comments. The first other line is the
+        header: ``t`` and then, for each output, its name followed by its derivative
+        columns ``name:d1``, ``name:d2``, ... (consecutive, in order; a unit in brackets
+        may follow any column name, e.g. ``x_m [m]``). Each following row is a knot:
+        the instant (s, strictly increasing) and the value and derivatives of each output
+        there.
+
+    Returns
+    -------
+    Reference
+        Between consecutive knots, each output is the unique polynomial of degree
+        ``2 r + 1`` (``r`` derivative columns) that matches the value and the ``r``
+        derivatives at both knots (``scipy.interpolate.BPoly.from_derivatives``): the
+        reference is ``C^r`` and defined exactly by the table, not interpolated from
+        samples. Before the first knot it holds the first value, after the last the last.
+
+    Raises
+    ------
+    FileFormatError
+        For a bad header, a row of the wrong length, a non-numeric or non-finite entry,
+        fewer than two knots or knot times that do not increase.
+    """
+    path = Path(path)
+    check_extension(path, (".csv",), "reference knot table")
+    header, rows, _ = read_csv_rows(path)
+    if not header or header[0].strip().split("[")[0].strip() != "t":
+        raise fail(path, f"the header must start with 't', got {header[:1]}")
+    outputs: list[tuple[str, list[int]]] = []
+    for position, cell in enumerate(header[1:], start=1):
+        match = _COLUMN.match(cell)
+        if not match:
+            raise fail(path, f"column {position + 1} header {cell!r} is not 'name' or 'name:dK'")
+        name, order = match.group(1), int(match.group(2) or 0)
+        if order == 0:
+            if any(name == known for known, _ in outputs):
+                raise fail(path, f"output {name!r} appears twice in the header")
+            outputs.append((name, [position]))
+            continue
+        if not outputs or outputs[-1][0] != name or len(outputs[-1][1]) != order:
+            expected = f"{outputs[-1][0]}:d{len(outputs[-1][1])}" if outputs else "an output name"
+            raise fail(
+                path,
+                f"column {position + 1} header {cell!r} is out of order: expected {expected!r} "
+                "or a new output name; each output's columns are name, name:d1, name:d2, ...",
+            )
+        outputs[-1][1].append(position)
+    if not outputs:
+        raise fail(path, "the header names no output: expected t, name, name:d1, ...")
+    table = numeric_rows(path, rows, len(header))
+    if table.shape[0] < 2:
+        raise fail(path, f"needs at least two knot rows, got {table.shape[0]}")
+    times = table[:, 0]
+    if np.any(np.diff(times) <= 0.0):
+        row = int(np.argmax(np.diff(times) <= 0.0)) + 2
+        raise fail(path, f"knot times must increase strictly; knot {row} does not")
+    references = []
+    for name, columns in outputs:
+        derivatives = table[:, columns]  # (knots, r + 1)
+        bernstein = scipy.interpolate.BPoly.from_derivatives(times, derivatives)
+        references.append(Reference.from_ppoly(bernstein, names=[name]))
+    names = [name for name, _ in outputs]
+    return Reference.stack(references, names=names)
+
+
+def write_reference_csv(path, reference: Reference, *, derivatives: int | None = None) -> Path:
+    """Write a reference as a knot table that :func:`read_reference_csv` reads back.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Target ``.csv`` file; written atomically.
+    reference : Reference
+        The reference; its break points become the knots.
+    derivatives : int, optional
+        Derivative columns ``r`` for every output; by default, for each output, the least
+        ``r`` with ``2 r + 1`` at least the degree of that output's pieces.
+
+    Returns
+    -------
+    pathlib.Path
+
+    Raises
+    ------
+    ParameterError
+        If ``2 r + 1`` is below an output's degree, or a derivative up to ``r`` jumps at a
+        break point: the table could not reproduce the reference exactly.
+    """
+    path = Path(path)
+    check_extension(path, (".csv",), "reference knot table")
+    coefficients = np.asarray(reference.coefficients)  # (degree + 1, pieces, p)
+    used = np.any(coefficients != 0.0, axis=1)  # (degree + 1, p): powers in use, highest first
+    degrees = np.where(used.any(axis=0), reference.degree - np.argmax(used, axis=0), 0)
+    needed = np.maximum(0, np.ceil((degrees - 1) / 2).astype(int))  # per output
+    if derivatives is None:
+        orders = needed
+    else:
+        orders = np.full(reference.n_outputs, int(derivatives))
+        if np.any(orders < needed):
+            j = int(np.argmax(orders < needed))
+            raise ParameterError(
+                f"derivatives={int(derivatives)} columns cannot represent the degree "
+                f"{degrees[j]} pieces of output {reference.names[j]!r} exactly; use at least "
+                f"{needed[j]}"
+            )
+    interior = np.asarray(reference.continuity)[1:-1]  # (knots - 2, p)
+    for j, r in enumerate(orders):
+        if interior.size and np.any(interior[:, j] < r):
+            raise ParameterError(
+                f"output {reference.names[j]!r} is only C^{int(interior[:, j].min())} at a "
+                f"break point; a knot table with {r} derivatives needs C^{r} there"
+            )
+    knots = reference.breakpoints
+    count = int(orders.max()) + 1
+    columns = [reference.derivatives_at(t, count, side="right") for t in knots[:-1]]
+    columns.append(reference.derivatives_at(float(knots[-1]), count, side="left"))
+    values = np.stack(columns)  # (knots, count, p)
+    header = ["t"]
+    blocks = [knots[:, None]]
+    for j, name in enumerate(reference.names):
+        header += [name] + [f"{name}:d{k}" for k in range(1, orders[j] + 1)]
+        blocks.append(values[:, : orders[j] + 1, j])
+    body = np.concatenate(blocks, axis=1)
+    text = io.StringIO()
+    text.write("# mrff reference knot table: value and derivatives of each output at knots\n")
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows([[repr(float(x)) for x in row] for row in body])
+    with atomic_file(path) as handle:
+        handle.write(text.getvalue().encode())
+    return path
+
+
+def check_reference_outputs(reference: Reference, outputs: Sequence[str], *, source) -> None:
+    """Raise FileFormatError unless ``reference`` has the plant's outputs, in order."""
+    if tuple(reference.names) != tuple(outputs):
+        raise fail(
+            source,
+            f"the reference's outputs {list(reference.names)} differ from the plant's "
+            f"outputs {list(outputs)}; name and order the reference columns like the plant",
+        )
