@@ -17,7 +17,7 @@ from mrff.conventional import (
     precompensated_feedforward,
     relative_degrees,
 )
-from mrff.errors import ParameterError, UnsupportedPlantError
+from mrff.errors import DimensionError, ParameterError, UnsupportedPlantError
 from mrff.signal import FeedforwardSignal
 
 
@@ -191,6 +191,19 @@ def test_precompensator_discretization_is_validated(case):
         precompensated_feedforward(
             plant, nominal, reference, T_u=T_U, duration=0.04, discretization="euler"
         )
+
+
+@pytest.mark.parametrize(
+    ("models", "match"),
+    [
+        (lambda nominal, plant: nominal[:1], r"1 nominal models for a reference with 2 outputs"),
+        (lambda nominal, plant: [nominal[0], plant], r"nominal model 1 must be SISO, got 2x2"),
+    ],
+)
+def test_method_1_needs_one_siso_model_per_axis(case, models, match):
+    _, plant, nominal, reference = case
+    with pytest.raises(DimensionError, match=match):
+        decoupled_feedforward(models(nominal, plant), reference, T_u=T_U, duration=0.04)
 
 
 @pytest.mark.parametrize("frequency", [0.5, 17.0, 300.0])

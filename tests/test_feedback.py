@@ -290,6 +290,19 @@ def test_conventional_nominal_reference_uses_the_siso_models(axis_models, refere
     np.testing.assert_allclose(values[::2], reference(frames), atol=1e-12 * STROKE)
 
 
+@pytest.mark.parametrize(
+    ("models", "match"),
+    [
+        (lambda axes, plant: [axes[0]], r"1 axis models for a signal with 2 inputs"),
+        (lambda axes, plant: [plant, axes[1]], r"axis model 0 must be SISO, got 2x2"),
+    ],
+)
+def test_nominal_output_needs_one_siso_model_per_input(axis_models, stage_plant, models, match):
+    signal = FeedforwardSignal.from_array(np.zeros((4, 2)), T_u=T_U)
+    with pytest.raises(DimensionError, match=match):
+        nominal_output(models(axis_models, stage_plant), signal)
+
+
 # ---- bad input ---------------------------------------------------------------------------
 def _feedthrough_plant(stage_plant):
     return control.ss(stage_plant.A, stage_plant.B, stage_plant.C, np.eye(2))

@@ -19,6 +19,7 @@ import control
 import numpy as np
 import scipy.signal
 
+from mrff._axes import siso_axis_models
 from mrff._recursion import propagate
 from mrff._validate import positive_scalar
 from mrff.errors import DimensionError, ParameterError, UnsupportedPlantError
@@ -285,19 +286,21 @@ def decoupled_feedforward(
         Length of the feedforward after the reference starts, s.
     input_names : sequence of str, optional
         Names of the plant inputs; the nominal models' input names by default.
+
+    Raises
+    ------
+    DimensionError
+        If there is not one SISO nominal model per output of ``reference``.
     """
     T_u = positive_scalar(T_u, "T_u", unit="s")
-    models = [as_plant(model) for model in nominal_models]
-    if len(models) != reference.n_outputs:
-        raise DimensionError(
-            f"{len(models)} nominal models for a reference with {reference.n_outputs} outputs"
-        )
+    models = siso_axis_models(
+        nominal_models,
+        reference.n_outputs,
+        what="nominal model",
+        against=f"a reference with {reference.n_outputs} outputs",
+    )
     signals = []
     for axis, model in enumerate(models):
-        if model.ninputs != 1 or model.noutputs != 1:
-            raise DimensionError(
-                f"nominal model {axis} must be SISO, got {model.noutputs}x{model.ninputs}"
-            )
         trajectory = state_trajectory(model, _axis_reference(reference, axis))
         design = MultirateFeedforward(model, T_u=T_u)
         signals.append(design.input(trajectory, duration=duration))
@@ -328,12 +331,8 @@ def precompensated_feedforward(
     nominal_models : sequence of SISO plants
         The per-axis models the SISO feedforward is designed on: G_2 in the paper;
         :func:`diagonal_elements` of ``plant`` gives the exact ``g_ii``.
-    reference : Reference
-        One output per axis.
-    T_u : float
-        Hold period in s.
-    duration : float
-        Length of the feedforward after the reference starts, s.
+    reference, T_u, duration
+        As :func:`decoupled_feedforward`.
     discretization : {"tustin", "zoh"}
         How ``K(s)`` is discretized at ``T_u``: the paper's bilinear transform, or a
         zero-order hold of its input.

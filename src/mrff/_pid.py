@@ -1,0 +1,291 @@
+"""PID design per axis by pole placement on the second-order axis model G_2.
+
+The rule, its derivation and the controller's state-space form are in the notes of
+:mod:`mrff.feedback`, which is the public surface of this module.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+import scipy.signal
+
+from mrff._validate import positive_scalar, read_only
+from mrff.errors import DimensionError, ParameterError, UnsupportedPlantError
+from mrff.plant import as_plant, plant_matrices
+
+__all__ = ["PIDController", "PIDGains", "design_pid", "pid_gains", "second_order_coefficients"]
+
+
+def second_order_coefficients(model, *, rtol: float = 1e-9) -> tuple[float, float, float]:
+    """``(M, D, K)`` with ``model(s) = 1 / (M s^2 + D s + K)`` for a 2-state SISO model.
+
+    Read from the realization without polynomials of ``s``: the characteristic polynomial
+    is ``s^2 - trace(A) s + det(A)`` and, for relative degree two (``C B = 0``), the
+    numerator is the Markov parameter ``C A B``.
+
+    Parameters
+    ----------
+    model : plant
+        SISO, two states, no feedthrough, relative degree two (``TwoDofStage.siso_nominal()``).
+    rtol : float
+        ``|C B|`` counts as zero below ``rtol |C| |A| |B|``.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        If the model is not SISO of order two with relative degree two.
+    """
+    plant = as_plant(model)
+    A, B, C, D = plant_matrices(plant)
+    if A.shape != (2, 2) or B.shape[1] != 1 or C.shape[0] != 1:
+        raise UnsupportedPlantError(
+            f"the PID rule needs a SISO second-order model G_2, got {C.shape[0]} outputs, "
+            f"{B.shape[1]} inputs and {A.shape[0]} states"
+        )
+    markov_1 = float((C @ B)[0, 0])
+    markov_2 = float((C @ A @ B)[0, 0])
+    scale = np.linalg.norm(C) * np.linalg.norm(B)
+    if abs(D[0, 0]) > 0.0 or abs(markov_1) > rtol * scale * max(np.linalg.norm(A), 1.0):
+        raise UnsupportedPlantError(
+            "the PID rule needs G_2 = 1 / (M s^2 + D s + K): relative degree two, but this "
+            f"model has C B = {markov_1:.3g}, D = {D[0, 0]:.3g}"
+        )
+    if markov_2 == 0.0:
+        raise UnsupportedPlantError("the model's input does not reach its output (C A B = 0)")
+    mass = 1.0 / markov_2
+    return mass, -float(np.trace(A)) * mass, float(np.linalg.det(A)) * mass
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """Gains of one axis: ``C(s) = K_p + K_i / s + K_d s / (tau s + 1)``, SI units."""
+
+    proportional: float
+    integral: float
+    derivative: float
+    filter_time_constant: float
+    fourth_pole: float
+
+
+def pid_gains(
+    mass: float,
+    damping: float,
+    stiffness: float,
+    *,
+    pole_hz: float,
+    filter_ratio: float = 10.0,
+) -> PIDGains:
+    """PID gains placing three closed-loop poles of ``1 / (M s^2 + D s + K)`` at ``-2 pi f_c``.
+
+    Parameters
+    ----------
+    mass, damping, stiffness : float
+        ``M > 0``, ``D``, ``K`` of the axis model (kg, N s/m, N/m, or their rotary analogs).
+    pole_hz : float
+        ``f_c`` in Hz: the triple closed-loop pole is at ``s = -2 pi f_c``.
+    filter_ratio : float
+        ``r > 3``: the derivative filter's corner is ``r w_c`` (``tau = 1 / (r w_c)``).
+
+    Returns
+    -------
+    PIDGains
+        ``K_p``, ``K_i``, ``K_d``, ``tau`` and the fourth closed-loop pole ``p`` (rad/s, the
+        pole is at ``-p``). See :mod:`mrff.feedback` for the rule.
+
+    Raises
+    ------
+    ParameterError
+        If ``M <= 0``, ``f_c <= 0`` or the filter is too slow for a stable fourth pole.
+    """
+    mass = positive_scalar(mass, "mass")
+    pole_hz = positive_scalar(pole_hz, "pole_hz", unit="Hz")
+    filter_ratio = positive_scalar(filter_ratio, "filter_ratio")
+    omega = 2.0 * math.pi * pole_hz
+    tau = 1.0 / (filter_ratio * omega)
+    fourth = 1.0 / tau + damping / mass - 3.0 * omega
+    if fourth <= 0.0:
+        raise ParameterError(
+            f"filter_ratio = {filter_ratio:g} puts the fourth closed-loop pole at "
+            f"{-fourth:.3g} rad/s (unstable); use filter_ratio > 3 + D / (M w_c)"
+        )
+    # (s + w)^3 (s + p) = s^4 + c3 s^3 + c2 s^2 + c1 s + c0
+    c2 = 3.0 * omega**2 + 3.0 * omega * fourth
+    c1 = omega**3 + 3.0 * omega**2 * fourth
+    c0 = omega**3 * fourth
+    integral = mass * tau * c0
+    proportional = mass * tau * c1 - stiffness - integral * tau
+    derivative = mass * tau * c2 - damping - stiffness * tau - proportional * tau
+    return PIDGains(float(proportional), float(integral), float(derivative), tau, float(fourth))
+
+
+@dataclass(frozen=True)
+class PIDController:
+    """Decentralized discrete PID: axis ``i`` drives input ``i`` from the error of output ``i``.
+
+    Attributes
+    ----------
+    T_u : float
+        Controller period in s (``T_y = T_u``).
+    pole_hz : float
+        Requested closed-loop pole ``f_c`` in Hz, on every axis.
+    filter_ratio : float
+        Derivative filter corner over ``w_c``.
+    gains : tuple of PIDGains
+        One per axis.
+    axis_models : ndarray of shape (m, 3)
+        ``(M, D, K)`` of each axis' ``G_2``.
+    continuous_matrices : tuple of ndarray
+        ``(A, B, C, D)`` of ``C(s)`` (see :attr:`continuous`).
+    A, B, C, D : ndarray
+        Tustin discretization at ``T_u``: ``xi[k+1] = A xi[k] + B e[k]``,
+        ``u_fb[k] = C xi[k] + D e[k]``; shapes ``(2m, 2m)``, ``(2m, m)``, ``(m, 2m)``,
+        ``(m, m)``.
+    input_names, output_names : tuple of str
+        Plant inputs driven and outputs measured, axis by axis.
+    """
+
+    T_u: float
+    pole_hz: float
+    filter_ratio: float
+    gains: tuple[PIDGains, ...]
+    axis_models: np.ndarray = field(repr=False)
+    continuous_matrices: tuple[np.ndarray, ...] = field(repr=False)
+    A: np.ndarray = field(repr=False)
+    B: np.ndarray = field(repr=False)
+    C: np.ndarray = field(repr=False)
+    D: np.ndarray = field(repr=False)
+    input_names: tuple[str, ...] = ()
+    output_names: tuple[str, ...] = ()
+
+    @property
+    def n_axes(self) -> int:
+        return len(self.gains)
+
+    @property
+    def continuous(self) -> control.StateSpace:
+        """``C(s)`` block-diagonal: ``2 m`` states (integral and derivative low-pass of each
+        axis), inputs the errors ``e_<output>``, outputs the plant inputs."""
+        return control.ss(
+            *self.continuous_matrices,
+            inputs=[f"e_{name}" for name in self.output_names],
+            outputs=list(self.input_names),
+            states=[f"{kind}_{name}" for name in self.output_names for kind in ("int", "lp")],
+            name="pid",
+        )
+
+    def as_dict(self) -> dict:
+        """JSON-serializable description: the rule, ``f_c``, and the gains of each axis."""
+        return {
+            "rule": "three closed-loop poles at -2 pi f_c on G_2 = 1/(M s^2 + D s + K), "
+            "fourth at -(1/tau + D/M - 3 w_c); derivative filter tau = 1/(r w_c); "
+            "Tustin at T_u; no computation delay unless stated",
+            "pole_hz": self.pole_hz,
+            "filter_ratio": self.filter_ratio,
+            "T_u": self.T_u,
+            "axes": {
+                name: {
+                    "input": self.input_names[i],
+                    "M": float(self.axis_models[i, 0]),
+                    "D": float(self.axis_models[i, 1]),
+                    "K": float(self.axis_models[i, 2]),
+                    "K_p": gain.proportional,
+                    "K_i": gain.integral,
+                    "K_d": gain.derivative,
+                    "tau": gain.filter_time_constant,
+                    "fourth_pole_rad_s": gain.fourth_pole,
+                }
+                for i, (name, gain) in enumerate(zip(self.output_names, self.gains, strict=True))
+            },
+        }
+
+
+def design_pid(
+    axis_models: Sequence,
+    *,
+    T_u: float,
+    pole_hz: float = 20.0,
+    filter_ratio: float = 10.0,
+) -> PIDController:
+    """Design a discrete PID per axis by pole placement on ``G_2`` (see :mod:`mrff.feedback`).
+
+    Parameters
+    ----------
+    axis_models : sequence of plant
+        One SISO second-order ``G_2`` per axis, e.g. ``TwoDofStage().siso_nominal()``; axis
+        ``i`` drives plant input ``i`` from plant output ``i``.
+    T_u : float
+        Controller period in s; Tustin discretization at this period.
+    pole_hz : float
+        Closed-loop pole ``f_c`` in Hz (the paper: 20 Hz for all axes).
+    filter_ratio : float
+        Derivative filter corner as a multiple of ``w_c = 2 pi f_c``.
+
+    Returns
+    -------
+    PIDController
+
+    Raises
+    ------
+    UnsupportedPlantError
+        If an axis model is not ``1 / (M s^2 + D s + K)``.
+    ParameterError
+        For a non-positive ``T_u`` or ``pole_hz``, a ``filter_ratio`` too small, or a
+        filter corner above the Nyquist frequency ``pi / T_u``.
+    """
+    T_u = positive_scalar(T_u, "T_u", unit="s")
+    pole_hz = positive_scalar(pole_hz, "pole_hz", unit="Hz")
+    filter_ratio = positive_scalar(filter_ratio, "filter_ratio")
+    if isinstance(axis_models, (control.StateSpace, scipy.signal.StateSpace)):
+        axis_models = [axis_models]
+    models = [as_plant(model) for model in axis_models]
+    if not models:
+        raise DimensionError("axis_models is empty: give one G_2 per axis")
+    corner = filter_ratio * 2.0 * math.pi * pole_hz
+    if corner >= math.pi / T_u:
+        raise ParameterError(
+            f"the derivative filter corner {corner / (2 * math.pi):.4g} Hz is above the "
+            f"Nyquist frequency {0.5 / T_u:.4g} Hz of T_u = {T_u:g} s; lower pole_hz or "
+            "filter_ratio"
+        )
+    coefficients = np.array([second_order_coefficients(model) for model in models])
+    gains = tuple(
+        pid_gains(M, D, K, pole_hz=pole_hz, filter_ratio=filter_ratio) for M, D, K in coefficients
+    )
+    m = len(gains)
+    # per axis: z1' = e (integral), z2' = (e - z2) / tau (low-pass of e), and, since
+    # K_d s / (tau s + 1) = (K_d / tau) (1 - 1 / (tau s + 1)),
+    # u = K_i z1 - (K_d / tau) z2 + (K_p + K_d / tau) e
+    A = np.zeros((2 * m, 2 * m))
+    B = np.zeros((2 * m, m))
+    C = np.zeros((m, 2 * m))
+    D = np.zeros((m, m))
+    for i, gain in enumerate(gains):
+        tau = gain.filter_time_constant
+        A[2 * i + 1, 2 * i + 1] = -1.0 / tau
+        B[2 * i, i] = 1.0
+        B[2 * i + 1, i] = 1.0 / tau
+        C[i, 2 * i] = gain.integral
+        C[i, 2 * i + 1] = -gain.derivative / tau
+        D[i, i] = gain.proportional + gain.derivative / tau
+    input_names = tuple(model.input_labels[0] for model in models)
+    output_names = tuple(model.output_labels[0] for model in models)
+    A_d, B_d, C_d, D_d, _ = scipy.signal.cont2discrete((A, B, C, D), T_u, method="bilinear")
+    return PIDController(
+        T_u=T_u,
+        pole_hz=pole_hz,
+        filter_ratio=filter_ratio,
+        gains=gains,
+        axis_models=read_only(coefficients),
+        continuous_matrices=tuple(read_only(matrix) for matrix in (A, B, C, D)),
+        A=read_only(A_d),
+        B=read_only(B_d),
+        C=read_only(C_d),
+        D=read_only(D_d),
+        input_names=input_names,
+        output_names=output_names,
+    )
