@@ -10,7 +10,7 @@ import numpy as np
 
 from mrff._validate import finite_scalar
 from mrff.errors import ParameterError
-from mrff.models.two_dof import mass_spring_damper_plant
+from mrff.models._mechanics import mass_spring_damper_plant
 
 __all__ = ["NonCollocatedStage"]
 

@@ -10,7 +10,7 @@ import numpy as np
 
 from mrff._validate import finite_array, finite_scalar
 from mrff.errors import DimensionError, ParameterError
-from mrff.models.two_dof import _second_order, mass_spring_damper_plant
+from mrff.models._mechanics import mass_spring_damper_plant, second_order
 
 __all__ = ["SixDofStage"]
 
@@ -255,7 +255,7 @@ class SixDofStage:
         for axis, (input_name, output_name) in enumerate(zip(INPUTS, OUTPUTS, strict=True)):
             omega = math.sqrt(K[axis, axis] / M[axis, axis])
             models.append(
-                _second_order(
+                second_order(
                     1.0 / K[axis, axis],
                     omega,
                     D[axis, axis] / (2.0 * M[axis, axis] * omega),
