@@ -1,4 +1,9 @@
-"""``mrff reproduce``: the paper's case study, written to a folder (results, figures, report)."""
+"""``mrff reproduce``: the paper's case study, written to a folder (results, figures, report).
+
+Beyond the paper: ``--experiment`` (PID feedback on a perturbed plant, the analog of Fig. 7,
+and a Monte-Carlo sweep: ``--samples``, ``--seed``, ``--jobs``) and ``--six-dof``. The
+section on a stage with unstable zeros is always in the report.
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,7 @@ from mrff.errors import ParameterError
 #: Defaults shown in --help; the study's own defaults are the same (CaseStudyOptions).
 _DEFAULT_T_U = 200e-6
 _DEFAULT_INDICES = "2,2"
+_DEFAULT_SAMPLES = 100
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -40,6 +46,63 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="decoupled",
         help="second-order nominal model G_2 of the conventional methods (default decoupled)",
     )
+
+    beyond = parser.add_argument_group("beyond the paper")
+    beyond.add_argument(
+        "--experiment",
+        action="store_true",
+        help="add PID feedback on a perturbed plant (analog of Fig. 7) and a Monte-Carlo "
+        "sweep over parameter errors",
+    )
+    beyond.add_argument(
+        "--samples",
+        metavar="K",
+        type=int,
+        default=None,
+        help=f"plants in the Monte-Carlo sweep (default {_DEFAULT_SAMPLES}; needs --experiment)",
+    )
+    beyond.add_argument(
+        "--seed",
+        metavar="S",
+        type=int,
+        default=None,
+        help="seed of the sweep (default 0; needs --experiment)",
+    )
+    beyond.add_argument(
+        "--jobs",
+        metavar="N",
+        type=int,
+        default=None,
+        help="worker processes for the sweep (default 1; the numbers do not depend on it; "
+        "needs --experiment)",
+    )
+    beyond.add_argument(
+        "--six-dof",
+        dest="six_dof",
+        action="store_true",
+        help="add perfect tracking on all six outputs of the 6-DOF stage",
+    )
+
+
+def _experiment_options(arguments: argparse.Namespace):
+    given = [
+        f"--{name}" for name in ("samples", "seed", "jobs") if getattr(arguments, name) is not None
+    ]
+    if not arguments.experiment:
+        if given:
+            raise ParameterError(f"{', '.join(given)} only apply to the sweep: add --experiment")
+        return None
+    from mrff.reproduce import ExperimentOptions
+
+    values = {
+        name: getattr(arguments, name)
+        for name in ("samples", "seed", "jobs")
+        if getattr(arguments, name) is not None
+    }
+    try:
+        return ExperimentOptions(**values)
+    except ParameterError as error:
+        raise ParameterError(f"--{error}") from error
 
 
 def _parse_T_u(text: str | None) -> float:
@@ -71,6 +134,7 @@ def run(arguments: argparse.Namespace) -> int:
 
     T_u = _parse_T_u(arguments.T_u)
     indices = _parse_indices(arguments.indices)
+    experiment = _experiment_options(arguments)
     progress("setting up the case study")
     from mrff.reproduce import CaseStudyOptions, reproduce
 
@@ -81,10 +145,25 @@ def run(arguments: argparse.Namespace) -> int:
             ("--T-u", arguments.T_u),
             ("--indices", arguments.indices),
             ("--g2", None if arguments.g2 == "decoupled" else arguments.g2),
+            ("--samples", arguments.samples),
+            ("--seed", arguments.seed),
+            ("--jobs", arguments.jobs),
         )
         if value is not None
     )
-    result = reproduce(arguments.out, options, progress=progress, command=command)
+    command += "".join(
+        flag
+        for flag, on in ((" --experiment", arguments.experiment), (" --six-dof", arguments.six_dof))
+        if on
+    )
+    result = reproduce(
+        arguments.out,
+        options,
+        experiment=experiment,
+        six_dof=arguments.six_dof,
+        progress=progress,
+        command=command,
+    )
     print(f"wrote {len(result.files)} files to {result.directory}")
     print(f"open {result.directory / 'report.md'}")
     return 0

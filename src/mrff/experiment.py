@@ -250,62 +250,6 @@ def _write_atomic(path: Path, text: str) -> None:
         raise
 
 
-def _markdown(summary: dict, sweep: dict, figures: dict[str, str]) -> str:
-    units = summary["units"]
-    outputs = list(next(iter(summary["methods"].values()))["closed_loop"])
-    controller = summary["controller"]
-    lines = [
-        "## Feedback and model error (the analog of Fig. 7)",
-        "",
-        "The paper's experiment closes a 20 Hz PID loop on every axis. Here the true plant is "
-        "the model with these errors: "
-        f"{summary['perturbation_text']}.",
-        "",
-        f"**PID.** Per axis, on G_2 = 1/(M s^2 + D s + K): three closed-loop poles at "
-        f"-2 pi {controller['pole_hz']:g} Hz. A derivative filter "
-        f"tau = 1/({controller['filter_ratio']:g} w_c) "
-        "puts the fourth pole at -(1/tau + D/M - 3 w_c). Tustin at T_u, no computation delay.",
-        "",
-        "**Feedback reference.** Each method's nominal output: its design model driven by its "
-        "own feedforward. It equals y_d at frame instants and is the intended motion between "
-        "them, so the feedback acts only on model error and noise.",
-        "",
-        "Peak |y_d - y| at every T_u (frame instants in parentheses), with feedback and with "
-        "the feedforward alone on the same perturbed plant:",
-        "",
-        "| method | "
-        + " | ".join(f"{name} with PID [{units.get(name, '')}]" for name in outputs)
-        + " | "
-        + " | ".join(f"{name} feedforward only" for name in outputs)
-        + " |",
-        "|---" * (1 + 2 * len(outputs)) + "|",
-    ]
-    for method, entry in summary["methods"].items():
-        peaks = entry["closed_loop"]
-        closed = [f"{peaks[name]['sample']:.3g} ({peaks[name]['frame']:.3g})" for name in outputs]
-        alone = [f"{entry['feedforward_only'][name]['sample']:.3g}" for name in outputs]
-        lines.append(f"| {method} | " + " | ".join(closed + alone) + " |")
-    lines += [
-        "",
-        f"![closed-loop errors]({figures['errors']})",
-        "",
-        f"![inputs]({figures['inputs']})",
-        "",
-        f"**Monte-Carlo sweep.** {sweep['samples']} plants. Each of "
-        f"{', '.join(sweep['parameters'])} is scaled by an independent factor, uniform on "
-        f"[{1 - sweep['spread']:g}, {1 + sweep['spread']:g}] (seed {sweep['seed']}). "
-        "Median (95th percentile) of the peak error at every T_u, with feedback:",
-        "",
-        "| method | " + " | ".join(f"{name} [{units.get(name, '')}]" for name in outputs) + " |",
-        "|---" * (1 + len(outputs)) + "|",
-    ]
-    for method, entry in sweep["peak_error_sample"].items():
-        cells = [f"{entry[name]['p50']:.3g} ({entry[name]['p95']:.3g})" for name in outputs]
-        lines.append(f"| {method} | " + " | ".join(cells) + " |")
-    lines += ["", f"![sweep]({figures['sweep']})", ""]
-    return "\n".join(lines)
-
-
 def write_experiment(
     out_dir,
     *,
@@ -367,7 +311,14 @@ def write_experiment(
         written += [f"{names[key]}.png", f"{names[key]}.svg"]
     document = {"experiment": summary, "monte_carlo": sweep_summary}
     _write_atomic(folder / "experiment.json", json.dumps(document, indent=2) + "\n")
-    markdown = _markdown(summary, sweep_summary, {k: f"{v}.png" for k, v in names.items()})
+    from mrff._report_experiment import experiment_markdown
+
+    markdown = experiment_markdown(
+        summary,
+        sweep_summary,
+        {key: f"![{key}]({stem}.png)\n" for key, stem in names.items()},
+        "## Feedback and model error (the analog of Fig. 7)\n",
+    )
     return {
         "json": "experiment.json",
         "figures": written,
