@@ -15,7 +15,7 @@ import tempfile
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 
-__all__ = ["atomic_file", "write_all"]
+__all__ = ["atomic_file", "missing_folders", "write_all"]
 
 
 def write_all(paths: Sequence[Path], contents: Sequence[bytes]) -> tuple[Path, ...]:
@@ -70,3 +70,26 @@ def atomic_file(path: Path) -> Iterator[io.BytesIO]:
     buffer = io.BytesIO()
     yield buffer
     write_all([path], [buffer.getvalue()])
+
+
+@contextlib.contextmanager
+def missing_folders(folder: Path) -> Iterator[list[Path]]:
+    """Create ``folder`` and its missing parents; if the block fails, remove them again.
+
+    Only the folders created here are removed, innermost first, and only while they are
+    empty. Yields the list of folders created.
+    """
+    created: list[Path] = []
+    try:
+        for parent in [folder, *folder.parents][::-1]:
+            if not parent.exists():
+                parent.mkdir()
+                created.append(parent)
+        yield created
+    except BaseException:
+        for parent in reversed(created):
+            try:
+                parent.rmdir()
+            except OSError:
+                break
+        raise

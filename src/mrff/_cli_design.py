@@ -300,6 +300,7 @@ def output_paths(arguments: argparse.Namespace) -> list[Path]:
 
 
 def run(arguments: argparse.Namespace) -> int:
+    from mrff._atomic import missing_folders
     from mrff.files import write_feedforward_tables
 
     paths = output_paths(arguments)
@@ -310,31 +311,19 @@ def run(arguments: argparse.Namespace) -> int:
     outcome = design(arguments)
     _print_summary(outcome, arguments)
     # create missing folders only now, and remove them again if writing fails
-    created: list[Path] = []
-    folder = paths[0].parent
     try:
-        for parent in [folder, *folder.parents][::-1]:
-            if not parent.exists():
-                parent.mkdir()
-                created.append(parent)
-        written = write_feedforward_tables(
-            paths, outcome.signal, input_units=outcome.input_units, name=arguments.name
-        )
-    except BaseException as error:
-        for parent in reversed(created):
-            try:
-                parent.rmdir()
-            except OSError:
-                break
-        if isinstance(error, OSError):
-            detail = error.strerror or str(error)
-            where = error.filename or paths[0].parent
-            print(
-                f"mrff design: error: cannot write {where}: {detail}; nothing was written",
-                file=sys.stderr,
+        with missing_folders(paths[0].parent):
+            written = write_feedforward_tables(
+                paths, outcome.signal, input_units=outcome.input_units, name=arguments.name
             )
-            return 1
-        raise
+    except OSError as error:
+        detail = error.strerror or str(error)
+        where = error.filename or paths[0].parent
+        print(
+            f"mrff design: error: cannot write {where}: {detail}; nothing was written",
+            file=sys.stderr,
+        )
+        return 1
     print("wrote:")
     for path in written:
         print(f"  {path}")
