@@ -111,12 +111,18 @@ def _write(context: SectionContext) -> SectionOutput:
         )
         truncated = run.truncated
         kick = max(truncated.peak_inputs.values()) / max(run.preactuated.peak_inputs.values())
+        truncated_frame = max(truncated.errors.frame / run.strokes)
+        met = (
+            "are still met to round-off"
+            if truncated_frame <= ROUND_OFF
+            else "are still met, up to the digits the huge first input costs"
+        )
         lines.append(
-            f"  Without preactuation the frame instants are still met (frame error "
-            f"{_e(max(truncated.errors.frame / run.strokes))} of the stroke): the lifted B is "
-            "invertible, so the first frame drives the plant from rest onto x_d in one step. "
-            f"But that step costs a peak input of {max(truncated.peak_inputs.values()):.3g} N "
-            f"({kick:.2g}× the preactuated one) and an intersample error of "
+            f"  Without preactuation the frame instants {met} (frame error "
+            f"{_e(truncated_frame)} of the stroke): the lifted B is invertible, so the first "
+            "frame drives the plant from rest onto x_d in one step. But that step costs a peak "
+            f"input of {max(truncated.peak_inputs.values()):.3g} N ({kick:.2g}× the "
+            f"preactuated one) and an intersample error of "
             f"{_e(max(truncated.errors.intersample))} m "
             f"({max(truncated.errors.intersample / run.strokes):.2g}× the stroke): not a usable "
             "motion."

@@ -595,6 +595,20 @@ SI_UNITS.update(
 )
 
 
+def _between_frames(result, reference) -> tuple[np.ndarray, np.ndarray]:
+    """Like :func:`_error_series` without the frame instants: the envelope of the error
+    between them (with the frame instants the curve is a comb down to round-off)."""
+    times, outputs = np.asarray(result.times), np.asarray(result.outputs)
+    keep = np.arange(times.size) % result.samples_per_frame != 0
+    times, outputs = times[keep], outputs[keep]
+    if result.intersample_times is not None:
+        times = np.concatenate([times, result.intersample_times])
+        outputs = np.vstack([outputs, result.intersample_outputs])
+    order = np.argsort(times, kind="stable")
+    times, outputs = times[order], outputs[order]
+    return times, np.asarray(reference(times)) - outputs
+
+
 def multi_axis_error_figure(
     results: Mapping,
     reference,
@@ -623,8 +637,9 @@ def multi_axis_error_figure(
     Returns
     -------
     matplotlib.figure.Figure
-        Curves at every instant, dots at the frame instants (where perfect tracking is
-        claimed), a dotted line at ``eps x stroke`` (round-off), the move shaded.
+        Curves through the instants between frames, dots at the frame instants (where
+        perfect tracking is claimed), a dotted line at ``eps x stroke`` (round-off), the
+        move shaded.
     """
     from matplotlib.lines import Line2D
 
@@ -634,7 +649,8 @@ def multi_axis_error_figure(
     figure = Figure(figsize=(4.2 * columns, 3.0 * rows + 1.0), layout="constrained")
     axes = figure.subplots(rows, columns, sharex=True, sharey=True, squeeze=False)
     stroke = np.abs(np.asarray(reference.final_value) - np.asarray(reference.initial_value))
-    series = {label: _error_series(result, reference) for label, result in results.items()}
+    series = {label: _between_frames(result, reference) for label, result in results.items()}
+    top = max(float(np.abs(errors).max()) for _, errors in series.values())
     for j, name in enumerate(reference.names):
         axis = axes[j // columns, j % columns]
         axis.axvspan(reference.start * 1e3, reference.end * 1e3, color="0.93", zorder=0)
@@ -650,7 +666,7 @@ def multi_axis_error_figure(
             axis.axhline(np.finfo(float).eps * stroke[j], color="0.3", ls=":", lw=1.0)
         unit = _unit(name, units)
         axis.set_title(f"{name} [{unit}]" if unit else name, fontsize=10)
-        axis.set_ylim(bottom=floor / 3)
+        axis.set_ylim(floor / 3, 3 * max(top, floor))
         axis.grid(True, which="major", alpha=0.3)
     for j in range(p, rows * columns):
         axes[j // columns, j % columns].set_visible(False)
@@ -701,7 +717,9 @@ def preactuation_figure(
     -------
     matplotlib.figure.Figure
         Top: ``y_d`` and ``y`` (SI-prefixed). Middle: one panel per input, the held
-        values. Bottom: ``|y_d - y|`` on a log axis, dots at frame instants. The
+        values, and ``|u|`` of all inputs on a log axis (the preactuation grows
+        exponentially towards the move). Bottom: ``|y_d - y|`` on a log axis between the
+        frame instants, dots at the frame instants. The
         preactuation (input before the reference moves) is shaded orange, the move grey.
     """
     from matplotlib.lines import Line2D
@@ -710,8 +728,8 @@ def preactuation_figure(
     units = dict(SI_UNITS if units is None else units)
     m = result.inputs.shape[1]
     p = reference.n_outputs
-    ratios = [1.3] + [1.0] * m + [1.3]
-    figure = Figure(figsize=(8.6, 2.2 * len(ratios) + 0.6), layout="constrained")
+    ratios = [1.3] + [1.0] * m + [1.0, 1.3]
+    figure = Figure(figsize=(8.6, 1.9 * len(ratios) + 0.8), layout="constrained")
     axes = figure.subplots(len(ratios), 1, sharex=True, height_ratios=ratios)
     for axis in axes:
         axis.axvspan(preactuation_start * 1e3, reference.start * 1e3, color="C1", alpha=0.15)
@@ -731,18 +749,34 @@ def preactuation_figure(
     top.set_ylabel("output")
     top.legend(fontsize=8, loc="upper left", title="thick: $y_d$, thin: $y$", title_fontsize=8)
     edges = times * 1e3
+    inputs = np.asarray(result.inputs)
+    magnitude = axes[1 + m]
     for l, name in enumerate(result.input_names):
         axis = axes[1 + l]
-        axis.stairs(np.asarray(result.inputs)[:, l], edges, baseline=None, color="C3", lw=1.0)
+        axis.stairs(inputs[:, l], edges, baseline=None, color=f"C{3 + l}", lw=1.0)
         axis.axhline(0.0, color="0.5", lw=0.6)
         unit = _unit(name, units)
         axis.set_ylabel(f"{name} [{unit}]" if unit else name)
+        magnitude.stairs(
+            np.maximum(np.abs(inputs[:, l]), floor),
+            edges,
+            baseline=None,
+            color=f"C{3 + l}",
+            lw=1.0,
+            label=name,
+        )
+    magnitude.set_yscale("log")
+    peak_input = float(np.abs(inputs).max())
+    # twelve decades: the backward-growing preactuation is a straight line here
+    magnitude.set_ylim(peak_input * 1e-12, peak_input * 3)
+    magnitude.set_ylabel("|input| (log)")
+    magnitude.legend(fontsize=8, loc="upper left")
     bottom = axes[-1]
     series = [(result, "C0", "with preactuation", "-")]
     if comparison is not None:
         series.append((comparison, "0.45", comparison_label, "--"))
     for run, color, _, style in series:
-        instants, errors = _error_series(run, reference)
+        instants, errors = _between_frames(run, reference)
         frame_times, frame_errors = _frame_errors(run, reference)
         for j in range(p):
             bottom.semilogy(
@@ -757,7 +791,9 @@ def preactuation_figure(
                 frame_times * 1e3, np.maximum(frame_errors[:, j], floor), "o", ms=1.8, color=color
             )
     bottom.set_ylim(bottom=floor / 3)
-    bottom.set_ylabel("|error| [SI]")
+    output_units = {_unit(name, units) for name in reference.names}
+    unit = output_units.pop() if len(output_units) == 1 else "SI"
+    bottom.set_ylabel(f"|error| [{unit}]")
     bottom.set_xlabel("time [ms]")
     handles = [Line2D([], [], color=c, ls=s, label=lab) for _, c, lab, s in series]
     handles += [
