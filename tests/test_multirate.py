@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import warnings
 
 import control
 import numpy as np
@@ -218,16 +219,25 @@ def _frame_tolerance(ff, errors):
 def test_stage_tracks_perfectly_at_frame_instants(
     stage_plant, balanced, reference, indices, realization
 ):
+    """Every admissible choice meets the frame instants to 1e-12 of the stroke, or mrff
+    says, with an IllConditionedWarning, that it cannot (never a silently wrong answer)."""
     design_plant = stage_plant if realization == "physical" else balanced.plant
     other_plant = balanced.plant if realization == "physical" else stage_plant
     xd = state_trajectory(design_plant, reference)
-    with _maybe_warns(indices, realization):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", IllConditionedWarning)
         ff = MultirateFeedforward(design_plant, T_u=T_U, indices=indices)
-    signal = ff.input(xd, duration=0.04)
+        signal = ff.input(xd, duration=0.04)
+    warned = [w for w in caught if issubclass(w.category, IllConditionedWarning)]
     result = simulate(other_plant, signal, intersample=3)  # another realization
     errors = tracking_errors(result, reference)
     relative = errors.relative()
-    assert np.all(relative.frame <= _frame_tolerance(ff, errors)), (ff.condition_number, relative)
+    if not warned:
+        assert np.all(relative.frame <= 1e-12), (ff.condition_number, relative)
+    else:  # the warning's estimate is the right order of magnitude
+        assert np.all(relative.frame <= 1e-6), relative
+    if indices == (2, 2):
+        assert not warned and np.all(relative.frame <= 1e-12)
     # between frames the error is not zero: PTC is a frame-instant property
     assert np.all(relative.intersample > 1e3 * relative.frame)
     assert result.times[-1] >= reference.start + 0.04 - 1e-12
@@ -523,3 +533,16 @@ def test_bad_feedforward_calls_are_refused(stage, stage_plant, balanced, referen
         ff.unlift(np.ones((2, 3)))
     with pytest.raises(DimensionError, match="3 inputs"):
         simulate(stage_plant, FeedforwardSignal.from_array(np.ones((4, 3)), T_u=T_U))
+
+
+def test_cancelling_inputs_warn_with_the_expected_error(stage_plant, reference):
+    """(4, 0) drives the 2-DOF stage with f_x alone: its sub-interval forces cancel, and
+    the loss of digits is announced (its lifted B alone is not ill-conditioned enough)."""
+    ff = MultirateFeedforward(stage_plant, T_u=T_U, indices=(4, 0))
+    assert ff.condition_number < 1e10
+    xd = state_trajectory(stage_plant, reference)
+    with pytest.warns(IllConditionedWarning, match=r"cancel each other.*expect frame-instant"):
+        ff.input(xd, duration=0.04)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", IllConditionedWarning)
+        MultirateFeedforward(stage_plant, T_u=T_U, indices=(2, 2)).input(xd, duration=0.04)

@@ -48,6 +48,7 @@ from mrff.signal import FeedforwardSignal, sample_index
 
 __all__ = [
     "ILL_CONDITIONED_THRESHOLD",
+    "INPUT_AMPLIFICATION_THRESHOLD",
     "IndexChoice",
     "MultirateFeedforward",
     "admissible_indices",
@@ -59,6 +60,15 @@ __all__ = [
 #: then reach ~0.1 nm, no longer the round-off level perfect tracking is about. Below it
 #: (the stage's (2, 2) is ~5e5 in physical coordinates) the loss is invisible.
 ILL_CONDITIONED_THRESHOLD = 1e10
+
+#: Largest ratio between the state that the lifted inputs move through B within one frame,
+#: ``max |B| |u[i]|``, and the state trajectory itself, ``max |x_d|``, above which
+#: :meth:`MultirateFeedforward.input` warns. A large ratio means the sub-interval inputs
+#: cancel each other (typical of index choices that leave an input unused): the frame
+#: instants are still met in exact arithmetic, but in floating point the error grows like
+#: ``ratio * eps``, e.g. 1e8 costs 1e-8 of the stroke. Below 1e4 the loss stays under
+#: ~1e-12 of the trajectory.
+INPUT_AMPLIFICATION_THRESHOLD = 1e4
 
 #: Relative size (times n eps) below which a new Krylov direction, or the smallest singular
 #: value of the union of the selected orthonormal Krylov bases, counts as dependent, eq.
@@ -614,4 +624,25 @@ class MultirateFeedforward:
         # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve
         right = desired[1:] - previous @ self.A.T
         lifted = scipy.linalg.lu_solve(self._lu, right.T).T
+        self._warn_if_inputs_cancel(lifted, desired)
         return self.unlift(lifted, start=float(instants[0]))
+
+    def _warn_if_inputs_cancel(self, lifted: np.ndarray, desired: np.ndarray) -> None:
+        """Warn when the inputs move the state far more than the trajectory itself does
+        (see :data:`INPUT_AMPLIFICATION_THRESHOLD`)."""
+        trajectory_size = np.abs(desired).max(initial=0.0)
+        if trajectory_size == 0.0:
+            return
+        moved = np.abs(self.B) @ np.abs(lifted).max(axis=0)
+        amplification = float(moved.max() / trajectory_size)
+        if amplification > INPUT_AMPLIFICATION_THRESHOLD:
+            expected = amplification * np.finfo(float).eps
+            warnings.warn(
+                f"the feedforward of indices {self.indices} moves the state through B "
+                f"{amplification:.2g} times more than the state trajectory itself (its "
+                f"sub-interval inputs cancel each other): expect frame-instant errors near "
+                f"{expected:.1g} of the trajectory instead of round-off; choose another index "
+                "choice (mrff.admissible_indices)",
+                IllConditionedWarning,
+                stacklevel=3,
+            )
