@@ -169,15 +169,146 @@ def _check_smoothness(reference: Reference, orders: np.ndarray) -> None:
             )
 
 
-def _derivative_coefficients(coefficients: np.ndarray, order: int) -> np.ndarray:
-    """Lowest-power-first coefficients ``(d + 1, K, p)`` of the ``order``-th derivative."""
-    degree = coefficients.shape[0] - 1
-    result = np.zeros_like(coefficients)
-    for power in range(order, degree + 1):
-        result[power - order] = coefficients[power] * (
-            math.factorial(power) / math.factorial(power - order)
-        )
+# Sub-intervals of the zero dynamics have ||J||_1 l <= _THETA; the Taylor series of eta is
+# truncated where its tail is below 2^-64 of the natural scale (see _series_terms).
+_THETA = 0.25
+
+
+def _steady(J: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """The steady state ``-J^-1 g`` of ``eta' = J eta + g`` (a solve, no inverse)."""
+    if J.size == 0:
+        return np.zeros(0)
+    return -np.linalg.solve(J, g)
+
+
+def _taylor_shift(lowest: np.ndarray, piece: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """Taylor coefficients of the reference at ``breakpoints[piece] + offset``.
+
+    ``lowest`` holds the pieces' coefficients lowest power first, shape ``(d + 1, K, m)``;
+    the result, shape ``(len(piece), d + 1, m)``, holds ``y^(i)(t_s) / i!`` from the
+    polynomial of ``piece[s]`` (right-hand values at the start of a piece)."""
+    degree = lowest.shape[0] - 1
+    own = lowest[:, piece]  # (d + 1, S, m)
+    result = np.zeros((piece.size, degree + 1, lowest.shape[2]))
+    for order in range(degree + 1):
+        total = np.zeros((piece.size, lowest.shape[2]))
+        for power in range(degree, order - 1, -1):  # Horner in the offset
+            total = total * offset[:, None] + own[power] * math.comb(power, order)
+        result[:, order] = total
     return result
+
+
+def _polynomial_part(fast: np.ndarray, inputs: np.ndarray) -> np.ndarray:
+    """Taylor coefficients ``(S, d + 1, n)`` of ``sum_k fast[k] y^(k)`` from those of ``y``
+    (``inputs``, shape ``(S, d + 1, m)``)."""
+    degree = inputs.shape[1] - 1
+    result = np.zeros((inputs.shape[0], degree + 1, fast.shape[1]))
+    for order in range(min(fast.shape[0], degree + 1)):
+        # y^(order) has Taylor coefficients c_{i + order} (i + order)! / i!
+        scale = np.array(
+            [math.factorial(i + order) / math.factorial(i) for i in range(degree + 1 - order)]
+        )
+        shifted = inputs[:, order:] * scale[None, :, None]
+        result[:, : degree + 1 - order] += shifted @ fast[order].T
+    return result
+
+
+def _series_terms(theta: float, degree: int) -> int:
+    """Number of Taylor coefficients ``N + 1`` of ``eta`` on a sub-interval with
+    ``||J|| l = theta`` and an input of degree ``d``: beyond ``q = d + 1`` the coefficients
+    are ``v_q = J^(q-d-1) v_{d+1} (d+1)! / q!``, so the tail after ``N`` is about
+    ``theta^(N-d) (d+1)! / (N+1)!`` of the natural scale ``|v_{d+1}| l^(d+1)``."""
+    last = degree + 1
+    log_tail = -math.inf if theta == 0.0 else math.log(theta)
+    while (last - degree) * log_tail + math.lgamma(degree + 2) - math.lgamma(
+        last + 2
+    ) > -64 * math.log(2.0):
+        last += 1
+    return last + 1
+
+
+def _series(J: np.ndarray, start: np.ndarray, forced: np.ndarray, terms: int) -> np.ndarray:
+    """Taylor coefficients ``v_q`` (shape ``(terms, S, k)``) of ``delta' = J delta + r`` about
+    each sub-interval's start: ``v_0 = delta(t_s)``, ``q v_q = J v_{q-1} + r_{q-1}`` with
+    ``r_i`` the input's Taylor coefficients (``forced``, shape ``(S, d + 1, k)``). Exact up
+    to the truncation: the forced response is in the series, no particular solution."""
+    v = np.empty((terms, *start.shape))
+    v[0] = start
+    JT = J.T
+    for q in range(1, terms):
+        current = v[q - 1] @ JT
+        if q - 1 < forced.shape[1]:
+            current += forced[:, q - 1]
+        v[q] = current / q
+    return v
+
+
+def _derivative_series(inputs: np.ndarray, order: int) -> np.ndarray:
+    """Taylor coefficients of ``y^(order)`` from those of ``y`` (both ``(S, d + 1, m)``)."""
+    degree = inputs.shape[1] - 1
+    result = np.zeros_like(inputs)
+    for i in range(degree + 1 - order):
+        result[:, i] = inputs[:, i + order] * (math.factorial(i + order) / math.factorial(i))
+    return result
+
+
+def _pad_orders(fast: np.ndarray, count: int) -> np.ndarray:
+    """``fast`` (``(nu, n, m)``) padded with zeros to at least ``count`` orders."""
+    padded = np.zeros((max(fast.shape[0], count), *fast.shape[1:]))
+    padded[: fast.shape[0]] = fast
+    return padded
+
+
+def _constant(value: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Taylor coefficients ``(1, d + 1, m)`` of the constant ``value``."""
+    result = np.zeros((1, *shape[1:]))
+    result[0, 0] = value
+    return result
+
+
+def _particular_value(QE: np.ndarray, inputs: np.ndarray, kept: np.ndarray) -> np.ndarray:
+    """``sum_{q <= kept_j} QE_q y^(q)`` at the expansion points of ``inputs`` (rows j)."""
+    result = np.zeros((inputs.shape[0], QE.shape[1]))
+    for order in range(int(kept.max(initial=-1)) + 1):
+        rows = kept >= order
+        result[rows] += (inputs[rows, order] * math.factorial(order)) @ QE[order].T
+    return result
+
+
+def _particular_orders(M: np.ndarray, lowest: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """Per piece, the last order ``K_j`` of the particular solution kept (``-1``: none).
+
+    The terms ``Q_q y^(q)`` are kept while their size bound ``||J^-(q+1) G1|| max|y^(q)|``
+    does not grow, starting from the size ``||G1|| max|y| L`` of the forced response over
+    the piece: with fast zeros all are kept (the old closed form, accurate there), with
+    slow ones none (the sum would cancel catastrophically)."""
+    degree = lowest.shape[0] - 1
+    norms = np.array([np.linalg.norm(block, 1) for block in M])
+    kept = np.full(widths.size, -1)
+    for j, width in enumerate(widths):
+        sizes = []
+        for order in range(degree + 1):
+            scale = [
+                math.factorial(power) / math.factorial(power - order) * width ** (power - order)
+                for power in range(order, degree + 1)
+            ]
+            sizes.append(np.abs(lowest[order:, j]).T @ np.array(scale))
+        sizes = np.array(sizes).max(axis=1)  # max |y^(q)| bound on the piece, per order
+        previous = norms[0] * sizes[0] * width
+        for order in range(degree + 1):
+            bound = norms[order + 1] * sizes[order]
+            if bound > previous:
+                break
+            kept[j], previous = order, bound
+    return kept
+
+
+def _horner(v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """``sum_q v[q] tau^q`` per sub-interval, shape ``(S, k)``."""
+    total = v[-1].copy()
+    for q in range(v.shape[0] - 2, -1, -1):
+        total = total * tau[:, None] + v[q]
+    return total
 
 
 class StateTrajectory:
@@ -221,6 +352,7 @@ class StateTrajectory:
         self.n_states, self.n_inputs = B.shape
         self.n_outputs = C.shape[0]
         self.orders = read_only(core.orders)
+        self._core = core
         self._A = A
         U, singular_values, Vt = np.linalg.svd(B, full_matrices=False)
         self._B_pinv = (Vt.T / singular_values[None, :]) @ U.T
@@ -238,7 +370,6 @@ class StateTrajectory:
 
     # ---- construction -------------------------------------------------------------
     def _build(self, core: Core, tol: float) -> None:
-        n, m = self.n_states, self.n_inputs
         reference = self.reference
         breakpoints = np.array(reference.breakpoints)
         degree = reference.degree
@@ -259,67 +390,135 @@ class StateTrajectory:
         from_eta = np.eye(k)
         from_eta[:stable, stable:] = Y
         X_eta = core.X_slow @ (V @ from_eta)
-        # particular solution xi_p = sum_k Q_k y^(k), Q_k = -J^-(k+1) G1 (solves, no inverse)
-        Q = np.zeros((degree + 1, k, m))
+        J_eta = scipy.linalg.block_diag(T11, T22) if k else np.zeros((0, 0))
+        # M_q = J^-q G1 (solves, no inverse); the particular solution's Q_q = -M_{q+1}
+        M = np.zeros((degree + 2, k, self.n_inputs))
         if k:
             factor = scipy.linalg.lu_factor(core.J)
-            current = -scipy.linalg.lu_solve(factor, core.G1)
-            for order in range(degree + 1):
-                Q[order] = current
-                current = scipy.linalg.lu_solve(factor, current)
-        total = np.einsum("ij,kjm->kim", core.X_slow, Q)
-        nu = core.fast.shape[0]
-        for order in range(min(nu, degree + 1)):
-            total[order] += core.fast[order]
-        # x_poly on each piece as one PPoly (lowest-first coefficients, then reversed)
-        lowest = np.array(reference.coefficients)[::-1]
-        x_coefficients = np.zeros((degree + 1, lowest.shape[1], n))
-        for order in range(degree + 1):
-            x_coefficients += np.einsum(
-                "nm,dkm->dkn", total[order], _derivative_coefficients(lowest, order)
-            )
-        self._poly = scipy.interpolate.PPoly(x_coefficients[::-1], breakpoints, extrapolate=False)
-        self._poly_derivative = self._poly.derivative()
-        self._x_initial = total[0] @ reference.initial_value
-        self._x_final = total[0] @ reference.final_value
-        # jumps of eta_p at the break points
-        Q_eta = np.einsum("ij,kjm->kim", to_eta, Q)
-        jumps = np.zeros((breakpoints.size, k))
-        for index, instant in enumerate(breakpoints):
-            right = reference.derivatives_at(instant, degree + 1, side="right")
-            left = reference.derivatives_at(instant, degree + 1, side="left")
-            jumps[index] = np.einsum("kim,km->i", Q_eta, right - left)
-        widths = np.diff(breakpoints)
-        Js, Ju = T11, T22
-        # stable: h_j = e^{Js w_{j-1}} h_{j-1} + Delta_j, used for t >= t_j
-        self._stable = Propagator(Js, X_eta[:, :stable])
-        self._h = np.zeros((breakpoints.size, stable))
-        for index in range(breakpoints.size):
-            carried = (
-                scipy.linalg.expm(Js * widths[index - 1]) @ self._h[index - 1] if index else 0.0
-            )
-            self._h[index] = carried + jumps[index, :stable]
-        # anti-stable: a_b = e^{-Ju w_b} a_{b+1} + Delta_b, used for t < t_b
-        self._unstable = Propagator(Ju, X_eta[:, stable:])
-        self._a = np.zeros((breakpoints.size, k - stable))
-        for index in range(breakpoints.size - 1, -1, -1):
-            carried = 0.0
-            if index < breakpoints.size - 1:
-                carried = scipy.linalg.expm(-Ju * widths[index]) @ self._a[index + 1]
-            self._a[index] = carried + jumps[index, stable:]
+            M[0] = core.G1
+            for order in range(1, degree + 2):
+                M[order] = scipy.linalg.lu_solve(factor, M[order - 1])
+        Q = -M[1:]
+        self._x_initial = (core.fast[0] + core.X_slow @ Q[0]) @ reference.initial_value
+        self._x_final = (core.fast[0] + core.X_slow @ Q[0]) @ reference.final_value
         self._breakpoints = breakpoints
-        self.preactuation = self._preactuation_length(Ju, tol)
+        lowest = np.array(reference.coefficients)[::-1]  # (d + 1, K, m), lowest power first
+        widths = np.diff(breakpoints)
+        if k == 0:
+            # no zero dynamics: x_d is the polynomial part alone, on the reference's pieces
+            inputs = _taylor_shift(lowest, np.arange(widths.size), np.zeros(widths.size))
+            self._set_polynomial(_polynomial_part(core.fast, inputs), breakpoints)
+            self._stable = self._unstable = None
+            self.preactuation, self.start = 0.0, float(breakpoints[0])
+            return
+        # Per piece j, xi = p + delta with p = sum_{q <= K_j} Q_q y^(q) a truncated
+        # particular solution: the terms are kept while they decrease (fast zeros, where
+        # the full sum is accurate and delta is small), none when |z| times the piece is
+        # small (there the full sum cancels catastrophically). delta' = J delta + r with the
+        # polynomial r = M_{K_j + 1} y^(K_j + 1), and xi continuous.
+        kept = _particular_orders(M, lowest, widths)
+        # Sub-intervals with ||J|| l <= _THETA: on each, delta is its Taylor series about
+        # the left end, truncated past round-off (no particular solution in it).
+        norm = max(np.linalg.norm(block, 1) if block.size else 0.0 for block in (T11, T22))
+        counts = np.maximum(1, np.ceil(norm * widths / _THETA)).astype(np.int64)
+        piece = np.repeat(np.arange(widths.size), counts)
+        first = np.cumsum(counts) - counts  # the sub-interval starting each piece
+        within = np.arange(piece.size) - np.repeat(first, counts)
+        starts = breakpoints[piece] + widths[piece] * (within / counts[piece])
+        grid = np.append(starts, breakpoints[-1])
+        lengths = np.diff(grid)
+        terms = _series_terms(norm * lengths.max(), degree)
+        left = _taylor_shift(lowest, piece, starts - breakpoints[piece])
+        right = _taylor_shift(lowest, piece, grid[1:] - breakpoints[piece])
+        QE = np.einsum("ij,qjm->qim", to_eta, Q)  # Q_q in eta coordinates
+        ME = np.einsum("ij,qjm->qim", to_eta, M)
+        forced_left = np.zeros((piece.size, degree + 1, k))
+        forced_right = np.zeros((piece.size, degree + 1, k))
+        coefficients = np.zeros((piece.size, max(terms, degree + 1), self.n_states))
+        for order in np.unique(kept):
+            members = np.nonzero(kept[piece] == order)[0]
+            residual = ME[order + 1]
+            forced_left[members] = _derivative_series(left[members], order + 1) @ residual.T
+            forced_right[members] = _derivative_series(right[members], order + 1) @ residual.T
+            total = core.fast.copy() if order < 0 else _pad_orders(core.fast, order + 1)
+            total[: order + 1] += np.einsum("ij,qjm->qim", core.X_slow, Q[: order + 1])
+            coefficients[members, : degree + 1] += _polynomial_part(total, left[members])
+        # p in eta coordinates at both ends of the pieces, minus the steady states there
+        at_start = _particular_value(QE, left[first], kept)  # P(t_j+), (K, k)
+        at_end = _particular_value(QE, right[np.append(first[1:], piece.size) - 1], kept)
+        jumps = np.zeros((piece.size + 1, k))  # P(t_s+) - P(t_s-) at sub-interval starts
+        jumps[first[1:]] = at_start[1:] - at_end[:-1]
+        initial_gap = at_start[0] - QE[0] @ reference.initial_value  # P(t_0+) - eta(t_0-)
+        if kept[0] >= 0:  # P(t_0+) - eq_0 without the cancellation of Q_0 y
+            initial_gap = _particular_value(
+                QE, left[:1] - _constant(reference.initial_value, left.shape), kept[:1]
+            )[0]
+        final_gap = at_end[-1] - QE[0] @ reference.final_value  # P(t_K-) - eta(t_K+)
+        if kept[-1] >= 0:
+            final_gap = _particular_value(
+                QE, right[-1:] - _constant(reference.final_value, right.shape), kept[-1:]
+            )[0]
+        # delta at the sub-interval starts: stable block forward from rest, anti-stable
+        # block backward from its final steady state (stable inversion); forced parts for
+        # all sub-intervals at once, then the homogeneous recursion
+        start = np.zeros((piece.size, k))
+        end_stable = np.zeros(stable)
+        if stable:
+            block = slice(0, stable)
+            forced = _horner(
+                _series(T11, np.zeros((piece.size, stable)), forced_left[:, :, block], terms),
+                lengths,
+            )
+            steps = [scipy.linalg.expm(T11 * (w / c)) for w, c in zip(widths, counts, strict=True)]
+            state = -initial_gap[block]
+            for index in range(piece.size):
+                start[index, block] = state
+                state = steps[piece[index]] @ state + forced[index] - jumps[index + 1, block]
+            end_stable = state + jumps[piece.size, block]
+        if stable < k:
+            block = slice(stable, k)
+            forced = _horner(
+                _series(T22, np.zeros((piece.size, k - stable)), forced_right[:, :, block], terms),
+                -lengths,
+            )
+            steps = [scipy.linalg.expm(-T22 * (w / c)) for w, c in zip(widths, counts, strict=True)]
+            state = -final_gap[block]  # delta(t_s-) at the right end
+            for index in range(piece.size - 1, -1, -1):
+                start[index, block] = steps[piece[index]] @ state + forced[index]
+                state = start[index, block] + jumps[index, block]
+        delta = _series(J_eta, start, forced_left, terms)  # (terms, S, k)
+        coefficients[:, :terms] += np.einsum("nk,qsk->sqn", X_eta, delta)
+        self._set_polynomial(coefficients, grid)
+        # outside the reference's span: homogeneous decay to the steady states
+        self._stable = Propagator(T11, X_eta[:, :stable])
+        self._stable_tail = end_stable + final_gap[:stable]
+        self._unstable = Propagator(T22, X_eta[:, stable:])
+        self._unstable_tail = start[0, stable:] + initial_gap[stable:]
+        deviations = np.vstack(
+            [start[first, stable:] + at_start[:, stable:], QE[0, stable:] @ reference.final_value]
+        )
+        deviations -= QE[0, stable:] @ reference.initial_value
+        self.preactuation = self._preactuation_length(T22, self._unstable_tail, deviations, tol)
         self.start = float(breakpoints[0] - self.preactuation)
 
-    def _preactuation_length(self, Ju: np.ndarray, tol: float) -> float:
+    def _set_polynomial(self, coefficients: np.ndarray, grid: np.ndarray) -> None:
+        """``x_d`` on ``[t_0, t_K)`` from its Taylor coefficients ``(S, order, n)``."""
+        self._poly = scipy.interpolate.PPoly(
+            np.ascontiguousarray(np.moveaxis(coefficients, 1, 0)[::-1]), grid, extrapolate=False
+        )
+        self._poly_derivative = self._poly.derivative()
+
+    @staticmethod
+    def _preactuation_length(
+        Ju: np.ndarray, tail: np.ndarray, at_breaks: np.ndarray, tol: float
+    ) -> float:
         """Length before the reference's start after which the anti-causal part is below
-        ``tol`` times its largest break-point value: first from the slowest unstable zero,
-        ``ln(1/tol) / min Re z``, then lengthened until the actual tail meets it (this
-        covers non-normal and repeated zeros)."""
+        ``tol`` times its largest deviation from the initial steady state at a break point:
+        first from the slowest unstable zero, ``ln(1/tol) / min Re z``, then lengthened
+        until the actual tail meets it (this covers non-normal and repeated zeros)."""
         if Ju.size == 0:
             return 0.0
-        largest = np.linalg.norm(self._a, axis=1).max()
-        tail = self._a[0]
+        largest = np.linalg.norm(at_breaks, axis=1).max()
         if largest == 0.0 or np.linalg.norm(tail) <= tol * largest:
             return 0.0
         slowest = np.linalg.eigvals(Ju).real.min()
@@ -350,33 +549,23 @@ class StateTrajectory:
         if isinstance(derivative, bool) or derivative not in (0, 1):
             raise ParameterError(f"derivative must be 0 or 1, got {derivative!r}")
         breakpoints = self._breakpoints
-        last = breakpoints.size - 1
-        piece = np.searchsorted(breakpoints, t, side="right") - 1
         result = np.zeros((t.size, self.n_states))
-        inside = (piece >= 0) & (piece < last)
+        before = t < breakpoints[0]
+        after = t >= breakpoints[-1]
+        inside = ~(before | after)
         polynomial = self._poly_derivative if derivative else self._poly
         if np.any(inside):
             result[inside] = polynomial(t[inside])
         if derivative == 0:
-            result[piece < 0] = self._x_initial
-            result[piece == last] = self._x_final
-        if not (self._h.shape[1] or self._a.shape[1]):
-            return result  # no zero dynamics: x_d is the polynomial part alone
-        active = t >= self.start
-        order = np.argsort(piece, kind="stable")
-        sorted_piece = piece[order]
-        for group in range(-1, last + 1):
-            lo, hi = np.searchsorted(sorted_piece, [group, group + 1])
-            if lo == hi:
-                continue
-            members = order[lo:hi]
-            if group >= 0 and self._h.shape[1]:
-                tau = t[members] - breakpoints[group]
-                result[members] -= self._stable.apply(tau, self._h[group], derivative)
-            if group < last and self._a.shape[1]:
-                members = members[active[members]]
-                tau = np.minimum(t[members] - breakpoints[group + 1], 0.0)
-                result[members] += self._unstable.apply(tau, self._a[group + 1], derivative)
+            result[before] = self._x_initial
+            result[after] = self._x_final
+        if self._stable is not None and np.any(after):
+            tau = t[after] - breakpoints[-1]
+            result[after] += self._stable.apply(tau, self._stable_tail, derivative)
+        preactuation = before & (t >= self.start)
+        if self._unstable is not None and np.any(preactuation):
+            tau = t[preactuation] - breakpoints[0]
+            result[preactuation] += self._unstable.apply(tau, self._unstable_tail, derivative)
         return result
 
     def input(self, t) -> np.ndarray:
