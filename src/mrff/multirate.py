@@ -22,7 +22,6 @@ divide ``N``) raises :class:`~mrff.errors.FrameError`.
 
 from __future__ import annotations
 
-import itertools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -77,8 +76,9 @@ INPUT_AMPLIFICATION_THRESHOLD = 1e4
 #: costs digits.
 _INDEPENDENCE_FACTOR = 100.0
 
-#: Above this many candidate index tuples admissible_indices refuses to enumerate.
-_MAX_CANDIDATES = 200_000
+#: Candidate index tuples admissible_indices evaluates at most (whole frame lengths N,
+#: shortest first, are added while they fit; see ``_candidates``).
+_MAX_CANDIDATES = 2_000
 
 
 @dataclass(frozen=True)
@@ -230,11 +230,40 @@ def _invertible(condition_number: float, n: int) -> bool:
     return condition_number * n * np.finfo(float).eps < 1e-2
 
 
-def _compositions(n: int, m: int):
-    """Every ``(sigma_1, ..., sigma_m)`` of non-negative integers summing to ``n``."""
-    for cuts in itertools.combinations(range(n + m - 1), m - 1):
-        bounds = (-1, *cuts, n + m - 1)
-        yield tuple(bounds[j + 1] - bounds[j] - 1 for j in range(m))
+def _hold_rule_compositions(n: int, m: int, frame: int):
+    """Every ``(sigma_1, ..., sigma_m)`` summing to ``n`` with ``max sigma_l = frame`` and
+    each nonzero ``sigma_l`` a divisor of ``frame`` (the hold rule), in lexicographic order.
+    """
+    allowed = [0] + [d for d in range(1, frame + 1) if frame % d == 0]
+
+    def extend(prefix: tuple[int, ...], remaining: int, slots: int):
+        if slots == 0:
+            if remaining == 0 and frame in prefix:
+                yield prefix
+            return
+        for value in allowed:
+            rest = remaining - value
+            if 0 <= rest <= (slots - 1) * frame:
+                yield from extend((*prefix, value), rest, slots - 1)
+
+    yield from extend((), n, m)
+
+
+def _candidates(n: int, m: int):
+    """Index choices that satisfy eq. (41) and the hold rule, shortest frames first.
+
+    Choices breaking the hold rule cannot be built, so they are never generated: this keeps
+    the enumeration small (for the stage, 5 of 5; for n = 12, m = 6, a few hundred instead of
+    the 6188 compositions). When even these exceed :data:`_MAX_CANDIDATES`, only the shortest
+    frame lengths ``N`` are kept, which is where well-conditioned choices are.
+    """
+    count = 0
+    for frame in range(-(-n // m), n + 1):
+        batch = list(_hold_rule_compositions(n, m, frame))
+        if count and count + len(batch) > _MAX_CANDIDATES:
+            return
+        count += len(batch)
+        yield from batch
 
 
 def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
@@ -269,11 +298,13 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
     ParameterError, NonFiniteError
         If ``T_u`` is not a positive finite number.
     UnsupportedPlantError
-        If the plant is not controllable (no choice is admissible), or has so many states
-        and inputs that enumeration is unreasonable (pass ``indices`` explicitly then).
+        If the plant is not controllable, or no candidate is admissible.
 
     Notes
     -----
+    Only tuples that satisfy the hold rule are generated, shortest frames ``N`` first; for
+    large plants (more than 2000 such tuples) only the shortest frame lengths are searched.
+
     For the paper's stage (``TwoDofStage().plant()``, ``T_u = 200 us``) the condition
     numbers are about 2.7e8 (4, 0), 5.9e8 (3, 1), 5.4e5 (2, 2), 5.7e7 (1, 3) and 1.2e10
     (0, 4) in physical coordinates, and 5.3e6, 2.3e6, 1.2e3, 1.3e5 and 7.5e7 in the
@@ -283,19 +314,13 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
     T_u = positive_scalar(T_u, "T_u", unit="s")
     A, B, _, _ = plant_matrices(continuous)
     n, m = B.shape
-    count = math.comb(n + m - 1, m - 1)
-    if count > _MAX_CANDIDATES:
-        raise UnsupportedPlantError(
-            f"a plant with n = {n} states and m = {m} inputs has {count} candidate index "
-            "choices; too many to enumerate: pass indices=(...) to MultirateFeedforward"
-        )
     _check_controllable(A, B)
     lifter = _Lifter(A, B, T_u)
     krylov = _krylov(A, B)
     choices = []
-    for indices in _compositions(n, m):
+    for indices in _candidates(n, m):
         lengths = _hold_lengths(indices)
-        if lengths is None or not _independent(krylov, indices):
+        if not _independent(krylov, indices):
             continue
         condition_number = _condition(lifter.lifted_B(indices, lengths))
         if _invertible(condition_number, n):
@@ -305,7 +330,8 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
         raise UnsupportedPlantError(
             "no choice of controllability indices gives an invertible lifted B at "
             f"T_u = {T_u:g} s; the plant may be (numerically) uncontrollable or T_u may hit "
-            "a pathological sampling period"
+            "a pathological sampling period (try a longer T_u, the balanced realization, or "
+            "explicit indices)"
         )
     return choices
 
