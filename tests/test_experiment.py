@@ -229,7 +229,8 @@ def test_write_experiment(tmp_path):
     for name in result["figures"]:
         assert (tmp_path / name).stat().st_size > 1000
     assert len(result["figures"]) == 6
-    assert "| proposed |" in result["markdown"]
+    assert "| proposed (MIMO multirate) |" in result["markdown"]
+    assert "spectral radius" in result["markdown"]
     assert "experiment_errors.png" in result["markdown"]
 
 

@@ -16,7 +16,14 @@ from mrff.plant import zoh_matrices
 from mrff.reproduce import CaseStudyOptions, Section, SectionOutput, reproduce
 
 STROKE = {"x_m": 1e-4, "theta_y": 1e-4}
-FIGURES = ("fig4_frequency_response", "fig6_tracking_errors", "feedforward_inputs", "index_choices")
+FIGURES = (
+    "fig4_frequency_response",
+    "fig6_tracking_errors",
+    "feedforward_inputs",
+    "index_choices",
+    "unstable_zeros_siso",
+    "unstable_zeros_two_axis",
+)
 
 
 @pytest.fixture(scope="module")
@@ -173,6 +180,10 @@ def test_report_has_figures_table_and_findings(run):
     assert "Where this reproduction differs from the paper" in report
     assert "model mismatch" in report and "Tustin" in report
     assert "achieves perfect tracking at the frame instants" in report
+    # the default report has the unstable-zeros section, not the optional ones
+    assert "## 5. Beyond the paper: a stage with unstable zeros" in report
+    assert "the 6-DOF stage\n" not in report and "Monte-Carlo sweep" not in report
+    assert {"unstable_zeros"} <= set(run["results"]) and "six_dof" not in run["results"]
     # every table row has as many cells as its header (no stray '|' in a cell)
     for block in report.split("\n\n"):
         lines = [line for line in block.splitlines() if line.startswith("|")]
@@ -231,7 +242,7 @@ def test_success_replaces_a_previous_run(tmp_path, cached_study, capsys):
 
 def test_default_folder_is_in_the_working_directory(tmp_path, cached_study, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setattr(reproduce_module, "SECTIONS", ())
+    monkeypatch.setattr(reproduce_module, "report_sections", lambda **options: ())
     assert main(["reproduce"]) == 0
     out = capsys.readouterr().out
     assert str(tmp_path / "mrff-results") in out

@@ -433,11 +433,13 @@ def _index_choices(plant, design_plant, trajectory, reference, options) -> tuple
     }
     runs = []
     for choice in admissible_indices(design_plant, T_u=options.T_u):
+        # a poor choice warns when designed (cond B) or when its input is computed (inputs
+        # that cancel each other); both are recorded and shown, not raised
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", IllConditionedWarning)
             design = MultirateFeedforward(design_plant, T_u=options.T_u, indices=choice.indices)
+            signal = design.input(trajectory, duration=options.duration)
         ill = any(issubclass(w.category, IllConditionedWarning) for w in caught)
-        signal = design.input(trajectory, duration=options.duration)
         key = "(" + ", ".join(map(str, choice.indices)) + ")"
         run = _run(key, f"indices {key}", plant, signal, reference, options.intersample)
         runs.append(

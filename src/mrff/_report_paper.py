@@ -389,6 +389,11 @@ def _index_choices(context: SectionContext) -> SectionOutput:
             ]
         )
     parts.append(_table(header, rows))
+    if any(choice.ill_conditioned for choice in study.index_choices):
+        parts.append(
+            "\n⚠: the design warned (`IllConditionedWarning`) that this choice loses digits: "
+            "an ill-conditioned lifted B, or sub-interval inputs that cancel each other.\n"
+        )
     figure = index_choice_figure(
         {str(c.indices): c.run.simulation for c in study.index_choices},
         study.reference,
