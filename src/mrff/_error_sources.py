@@ -67,7 +67,6 @@ class ErrorBreakdown:
         }
 
 
-
 def _block_diagonal(models: Sequence) -> control.StateSpace:
     """``diag(g_11, ..., g_mm)`` as one plant: the stage with its couplings removed."""
     matrices = [plant_matrices(model) for model in models]
@@ -116,7 +115,6 @@ def _tustin_pole_modulus(plant, T_u: float) -> float:
     return float(np.max(np.abs((1 + poles * T_u / 2) / (1 - poles * T_u / 2))))
 
 
-
 def _tustin_scaling(plant, reference, options) -> dict:
     """Method 2's Tustin-only error at ``T_u`` and ``T_u / 2``: how fast it vanishes."""
     exact = [balanced_realization(element).plant for element in diagonal_elements(plant)]
@@ -136,7 +134,6 @@ def _tustin_scaling(plant, reference, options) -> dict:
         "frame": {name: [float(e[j]) for e in errors] for j, name in enumerate(names)},
         "order": order,
     }
-
 
 
 def _breakdown(plant, nominal, reference, methods, options) -> tuple[ErrorBreakdown, ...]:
@@ -249,5 +246,3 @@ def _breakdown(plant, nominal, reference, methods, options) -> tuple[ErrorBreakd
             exact_input,
         ),
     )
-
-
