@@ -31,7 +31,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from mrff._validate import finite_array, positive_scalar, read_only
+from mrff._validate import finite_array, finite_scalar, positive_scalar, read_only
 from mrff.errors import (
     DimensionError,
     FrameError,
@@ -510,12 +510,17 @@ class MultirateFeedforward:
             raise DimensionError(
                 f"lifted_inputs has shape {lifted.shape} but should be (frames, {n})"
             )
+        return self._unlift(lifted, start=finite_scalar(start, "start"))
+
+    def _unlift(self, lifted: np.ndarray, *, start: float) -> FeedforwardSignal:
+        """:meth:`unlift` for inputs this design has just computed (already checked)."""
+        n = self.n_states
         # one gather along the contiguous rows (np.take is ~4x faster than fancy indexing
         # with a 2-D index); the zero column is appended only when an input is unused
         if np.any(self._slots == n):
             lifted = np.hstack([lifted, np.zeros((lifted.shape[0], 1))])
         values = lifted.take(self._slots.reshape(-1), axis=1).reshape(-1, self.n_inputs)
-        return FeedforwardSignal.from_array(
+        return FeedforwardSignal._on_grid(
             values,
             T_u=self.T_u,
             t0=start,
@@ -645,21 +650,22 @@ class MultirateFeedforward:
             raise DimensionError(
                 f"state_trajectory returned shape {desired.shape}, expected ({instants.size}, {n})"
             )
-        previous = desired[:-1].copy()
-        previous[0] = 0.0  # rest start, the plant is at x = 0 at the first frame
-        # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve
-        right = desired[1:] - previous @ self.A.T
-        lifted = scipy.linalg.lu_solve(self._lu, right.T).T
+        # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve (x_d is finite)
+        right = desired[1:] - desired[:-1] @ self.A.T
+        right[0] = desired[1]  # rest start: the plant is at x = 0 at the first frame
+        lifted = scipy.linalg.lu_solve(self._lu, right.T, check_finite=False).T
         self._warn_if_inputs_cancel(lifted, desired)
-        return self.unlift(lifted, start=float(instants[0]))
+        return self._unlift(lifted, start=float(instants[0]))
 
     def _warn_if_inputs_cancel(self, lifted: np.ndarray, desired: np.ndarray) -> None:
         """Warn when the inputs move the state far more than the trajectory itself does
         (see :data:`INPUT_AMPLIFICATION_THRESHOLD`)."""
-        trajectory_size = np.abs(desired).max(initial=0.0)
+        # max |.| as max(max, -min): no temporary array of the size of the trajectory
+        trajectory_size = max(desired.max(initial=0.0), -desired.min(initial=0.0))
         if trajectory_size == 0.0:
             return
-        moved = np.abs(self.B) @ np.abs(lifted).max(axis=0)
+        largest = np.maximum(lifted.max(axis=0), -lifted.min(axis=0))
+        moved = np.abs(self.B) @ largest
         amplification = float(moved.max() / trajectory_size)
         if amplification > INPUT_AMPLIFICATION_THRESHOLD:
             expected = amplification * np.finfo(float).eps

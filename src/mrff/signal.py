@@ -159,6 +159,30 @@ class FeedforwardSignal:
             input_names=None if input_names is None else tuple(input_names),
         )
 
+    @classmethod
+    def _on_grid(
+        cls,
+        values: np.ndarray,
+        *,
+        T_u: float,
+        t0: float,
+        samples_per_frame: int,
+        input_names: tuple[str, ...],
+    ) -> FeedforwardSignal:
+        """Internal constructor for values mrff has just computed (finite, shape (K, m),
+        names checked): the instants are built on the grid, nothing is re-validated, and
+        ``values`` is frozen in place (the caller must not keep a writable reference)."""
+        signal = object.__new__(cls)
+        times = t0 + np.arange(values.shape[0]) * T_u
+        times.setflags(write=False)
+        values.setflags(write=False)
+        object.__setattr__(signal, "times", times)
+        object.__setattr__(signal, "values", values)
+        object.__setattr__(signal, "T_u", float(T_u))
+        object.__setattr__(signal, "samples_per_frame", int(samples_per_frame))
+        object.__setattr__(signal, "input_names", tuple(input_names))
+        return signal
+
     # ---- derived quantities ---------------------------------------------------------
     @property
     def T_f(self) -> float:
