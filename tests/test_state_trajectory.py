@@ -155,17 +155,18 @@ def test_siso_plants_with_zeros(name, method):
     unstable = np.roots(numerator).real.max() > 0
     assert (xd.start < MOVE.start) == unstable
     t = np.linspace(xd.start - 1.0, MOVE.end + 20.0, 4001)
-    assert_exact(xd, t, rtol=1e-10)
+    assert_exact(xd, t, rtol=1e-12)
     # exactly the initial rest state before start, the final steady state much later
     np.testing.assert_array_equal(xd(np.array([xd.start - 1e-9, xd.start - 5.0])), 0.0)
     np.testing.assert_allclose(
         xd(np.array([MOVE.end + 60.0]))[0], steady_state(plant, [1.0]), rtol=1e-9, atol=1e-12
     )
-    # derivative=1 against central differences (h^2 truncation, round-off / h)
+    # derivative=1 against central differences: h^2 |x'''| / 6 ~ 1.5e-9 of the scale here,
+    # round-off / h ~ 1e-11 (x_d carries no 1e-11 noise: the zero dynamics are exact)
     h = 1e-5
     central = (xd(t + h) - xd(t - h)) / (2 * h)
     derivative = xd(t, derivative=1)
-    np.testing.assert_allclose(central, derivative, rtol=0, atol=1e-5 * np.abs(derivative).max())
+    np.testing.assert_allclose(central, derivative, rtol=0, atol=1e-8 * np.abs(derivative).max())
 
 
 @pytest.mark.parametrize("name", list(SISO_WITH_ZEROS))
@@ -228,7 +229,7 @@ def test_mimo_plant_with_an_unstable_zero():
     assert_same_roots(xd.zeros, [2.0], rtol=1e-9)
     assert xd.preactuation > 0.0
     t = np.linspace(xd.start - 0.1, reference.end + 2.0, 2001)
-    assert_exact(xd, t, rtol=1e-10)
+    assert_exact(xd, t, rtol=1e-12)
 
 
 def test_two_realizations_with_zeros_differ_by_the_similarity_transform():
