@@ -272,12 +272,17 @@ def _instants(xd, count=36):
     )
 
 
-@pytest.mark.parametrize("name", IDS)
-@pytest.mark.parametrize("method", ["svd", "canonical"])
+METHOD_CASES = [
+    pytest.param(name, method, id=f"{name}-{method}")
+    for name in IDS
+    for method in ("svd", "canonical")
+    if method == "svd" or CASES[name][0].ninputs == 1  # the canonical method is SISO
+]
+
+
+@pytest.mark.parametrize(("name", "method"), METHOD_CASES)
 def test_matches_the_high_precision_solution(name, method):
     plant, reference, zeros = CASES[name]
-    if method == "canonical" and plant.ninputs != 1:
-        pytest.skip("the canonical method is SISO")
     xd = mrff.state_trajectory(plant, reference, method=method)
     np.testing.assert_allclose(np.sort_complex(xd.zeros), np.sort_complex(zeros), rtol=1e-3)
     t = _instants(xd)
@@ -306,15 +311,15 @@ def test_output_and_range_of_B_to_round_off(name):
     assert np.abs((dx - x @ A.T) @ projector.T).max() <= 1e-12 * scale
 
 
-@pytest.mark.parametrize("name", IDS)
+@pytest.mark.parametrize(
+    "name", [name for name in IDS if mrff.state_trajectory(*CASES[name][:2])._poly.x.size > 2]
+)
 def test_continuous_to_round_off_at_every_internal_break(name):
     """x_d is one piecewise polynomial on a grid finer than the reference's: its pieces
     join to round-off (one ulp in t moves x_d by about x_d' ulp)."""
     plant, reference, _ = CASES[name]
     xd = mrff.state_trajectory(plant, reference)
     grid = xd._poly.x[1:-1]
-    if grid.size == 0:
-        pytest.skip("one piece")
     jump = np.abs(xd(np.nextafter(grid, -np.inf)) - xd(grid))
     scale = np.abs(xd(np.linspace(reference.start, reference.end, 501))).max(axis=0)
     np.testing.assert_array_less(jump, np.broadcast_to(1e-12 * scale, jump.shape))
