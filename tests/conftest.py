@@ -9,12 +9,12 @@ import pytest
 from hypothesis import settings
 from threadpoolctl import threadpool_limits
 
+from mrff.models import TwoDofStage
+
 # CI replays the same examples on every run (no flaky draws); locally hypothesis explores.
 settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
-
-from mrff.models import TwoDofStage
 
 
 @pytest.fixture(scope="session", autouse=True)
