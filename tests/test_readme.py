@@ -48,3 +48,13 @@ def test_readme_quick_start_has_two_commands_and_ci_runs_the_test_one():
     commands = re.findall(r"^python3 dev\.py \w+", quick, flags=re.M)
     assert commands == ["python3 dev.py reproduce", "python3 dev.py test"]
     assert "python3 dev.py test" in (ROOT / ".ci" / "run").read_text()
+
+
+def test_readme_unstable_zero_example_preactuates():
+    blocks = _python_blocks()
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)
+    stage, xd = namespace["stage"], namespace["xd"]
+    assert np.any(np.real(stage.zeros) > 0)
+    np.testing.assert_allclose(xd.preactuation, 0.156, rtol=0.01)  # the README's figure
