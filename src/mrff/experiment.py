@@ -28,14 +28,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from mrff._atomic import write_all
 from mrff._experiment_designs import METHODS, _check_options, _designs
 from mrff._perturbation import (
     DEFAULT_EXPERIMENT_PERTURBATION,
@@ -239,17 +238,6 @@ def run_experiment(
 
 
 # ---- files and the report section ----------------------------------------------------------
-def _write_atomic(path: Path, text: str) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-
-
 def write_experiment(
     out_dir,
     *,
@@ -310,7 +298,7 @@ def write_experiment(
         figure.savefig(folder / f"{names[key]}.svg", metadata={"Date": None})
         written += [f"{names[key]}.png", f"{names[key]}.svg"]
     document = {"experiment": summary, "monte_carlo": sweep_summary}
-    _write_atomic(folder / "experiment.json", json.dumps(document, indent=2) + "\n")
+    write_all([folder / "experiment.json"], [(json.dumps(document, indent=2) + "\n").encode()])
     from mrff._report_experiment import experiment_markdown
 
     markdown = experiment_markdown(
