@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 SOURCE = Path(__file__).resolve().parents[1] / "src" / "mrff"
-LEAVES = {"plots.py"}
+LEAVES = {"plots"}  # the plotting package
 
 
 def _imported_modules(path: Path) -> set[str]:
@@ -24,7 +24,7 @@ def _imported_modules(path: Path) -> set[str]:
 
 @pytest.mark.parametrize(
     "path",
-    [p for p in sorted(SOURCE.rglob("*.py")) if p.name not in LEAVES],
+    [p for p in sorted(SOURCE.rglob("*.py")) if p.relative_to(SOURCE).parts[0] not in LEAVES],
     ids=lambda p: str(p.relative_to(SOURCE)),
 )
 def test_only_the_plotting_module_imports_matplotlib(path):
