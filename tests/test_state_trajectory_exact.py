@@ -241,6 +241,15 @@ CASES = {
         mrff.point_to_point(1e-4, 0.02),
         [-3000.0, 2000.0],
     ),
+    # one slow (|z| L = 1) and two fast zeros: the speed split (ordered Schur form, Sylvester), the
+    # slow one on the sub-interval grid, the fast ones in closed form
+    "mixed slow -50 and fast -3000/+2000": (
+        mrff.balanced_realization(
+            siso(np.poly([-3000.0, 2000.0, -50.0]), [-1000, -2000, -2500, -4000, -100])
+        ).plant,
+        mrff.point_to_point(1e-4, 0.02),
+        [-3000.0, 2000.0, -50.0],
+    ),
     "unstable complex zeros, multi-piece": (
         siso([1.0, -1.0, 10.0], [-1, -2, -4, -6]),
         multi_piece([0.0, 0.4, 0.9, 1.0], [0.0, 0.3, 0.7, 1.2]),

@@ -48,7 +48,8 @@ def check_plant(A, B, C, D, *, rtol: float) -> None:
     ------
     UnsupportedPlantError
         Non-square plant, direct feedthrough, rank-deficient ``B`` or ``C``, uncontrollable
-        or unobservable modes (PBH test at each eigenvalue of ``A``).
+        or unobservable modes (an orthogonal staircase form, equivalent to the PBH rank test
+        at every eigenvalue of ``A``, in ``O(n^3)``).
     """
     n, m = B.shape
     p = C.shape[0]
@@ -74,22 +75,48 @@ def check_plant(A, B, C, D, *, rtol: float) -> None:
                 f"{name} is rank deficient (singular values {singular_values}); the method needs "
                 f"rank {name} = {m}: remove redundant {'inputs' if name == 'B' else 'outputs'}"
             )
-    eigenvalues = np.linalg.eigvals(A)
-    scale_c = np.linalg.norm(np.hstack([A, B]), 2)
-    scale_o = np.linalg.norm(np.vstack([A, C]), 2)
-    identity = np.eye(n)
-    for eigenvalue in eigenvalues:
-        shifted = A - eigenvalue * identity
-        if np.linalg.svd(np.hstack([shifted, B]), compute_uv=False)[-1] <= rtol * scale_c:
+    for kind, (state, entry) in (("uncontrollable", (A, B)), ("unobservable", (A.T, C.T))):
+        scale = np.linalg.norm(np.hstack([state, entry]), 2)
+        hidden = _hidden_part(state, entry, rtol * scale)
+        if hidden.size:
+            modes = ", ".join(f"{value:.6g}" for value in _sorted_eigenvalues(hidden))
             raise UnsupportedPlantError(
-                f"plant has an uncontrollable mode at s = {eigenvalue:.6g}; remove it "
+                f"plant has an {kind} mode at s = {modes}; remove it "
                 "(control.minreal) before computing a state trajectory"
             )
-        if np.linalg.svd(np.vstack([shifted, C]), compute_uv=False)[-1] <= rtol * scale_o:
-            raise UnsupportedPlantError(
-                f"plant has an unobservable mode at s = {eigenvalue:.6g}; remove it "
-                "(control.minreal) before computing a state trajectory"
-            )
+
+
+def _hidden_part(A: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
+    """The block of ``A`` that ``B`` does not reach, by the orthogonal staircase
+    (controllability Hessenberg) form; empty for a controllable pair.
+
+    Each step finds the range of the coupling into the not-yet-reached states (``B``, then
+    the sub-diagonal block of ``A``) by an SVD with the absolute threshold ``tol``, rotates
+    those states by Householder reflectors whose first columns span that range, and splits
+    off the reached ones. When the coupling vanishes, the remaining diagonal block is not
+    reached: its eigenvalues are the uncontrollable modes, those where the PBH matrix
+    ``[A - s I, B]`` loses rank. A step that reaches ``rho`` of ``r`` states costs
+    ``O(rho r^2)`` (reflectors applied, never formed), ``O(n^3)`` in all.
+    """
+    remaining, coupling = A, B
+    while remaining.shape[0]:
+        U, singular_values, _ = np.linalg.svd(coupling, full_matrices=False)
+        rank = int(np.count_nonzero(singular_values > tol))
+        if rank == 0:
+            return remaining
+        if rank == remaining.shape[0]:
+            return remaining[:0, :0]
+        reflectors, tau, _, _ = scipy.linalg.lapack.dgeqrf(U[:, :rank])
+        work = 64 * remaining.shape[0] + 1
+        rotated, _, _ = scipy.linalg.lapack.dormqr(b"L", b"T", reflectors, tau, remaining, work)
+        rotated, _, _ = scipy.linalg.lapack.dormqr(b"R", b"N", reflectors, tau, rotated, work)
+        remaining, coupling = rotated[rank:, rank:], rotated[rank:, :rank]
+    return remaining
+
+
+def _sorted_eigenvalues(matrix: np.ndarray) -> np.ndarray:
+    values = np.linalg.eigvals(matrix)
+    return values[np.lexsort((values.imag, values.real))]
 
 
 def _clean(coefficients: np.ndarray, rtol: float) -> np.ndarray:

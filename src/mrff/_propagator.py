@@ -4,8 +4,11 @@ The zero dynamics of a state trajectory are evaluated as ``X e^{J tau} h`` at up
 millions of instants. Two evaluators, chosen once per matrix:
 
 - **modal**, when the eigenvector matrix ``W`` of ``J`` is well conditioned:
-  ``X W diag(e^{lambda tau}) W^-1 h``, one complex exponential per eigenvalue and instant;
-  the error is about ``cond(W)`` round-offs.
+  ``X W diag(e^{lambda tau}) W^-1 h`` in real arithmetic: per instant, ``e^{lambda tau}``
+  for each real eigenvalue and ``e^{a tau} cos(b tau)``, ``e^{a tau} sin(b tau)`` once per
+  complex-conjugate pair ``a +- i b`` (the pair's two terms are complex conjugates), then
+  one real product with the ``(k, n)`` matrix of their vectors. The error is about
+  ``cond(W)`` round-offs.
 - **grid + Taylor** otherwise: ``tau = q s + delta`` with a step ``s = 1/(2 ||J||)``; the
   vectors ``e^{J q s} h`` come from binary powering (products with ``expm(J s)^(2^j)`` for
   the bits of ``q``, all instants at once), and ``e^{J delta}`` (``||J delta|| <= 1/4``)
@@ -64,11 +67,30 @@ class Propagator:
         if self.mode == "empty" or tau.size == 0:
             return np.zeros((tau.size, n))
         if self.mode == "modal":
-            coefficients = np.linalg.solve(self.W, h.astype(complex))
-            left = self.XW_lambda if derivative else self.XW
-            modes = np.exp(np.multiply.outer(tau, self.eigenvalues)) * coefficients[None, :]
-            return (modes @ left.T).real
+            return self._modal(tau, h, derivative)
         return self._taylor(tau, h) @ (self.XJ if derivative else self.X).T
+
+    def _modal(self, tau: np.ndarray, h: np.ndarray, derivative: int) -> np.ndarray:
+        """``X W diag(e^{lambda tau}) W^-1 h`` from one eigenvalue of each conjugate pair."""
+        vectors = self.XW_lambda if derivative else self.XW
+        vectors = vectors * np.linalg.solve(self.W, h.astype(complex))[None, :]
+        eigenvalues = self.eigenvalues
+        real = eigenvalues.imag == 0.0
+        upper = eigenvalues.imag > 0.0  # the lower ones are their conjugates
+        rates = eigenvalues[upper]
+        growth = np.exp(np.multiply.outer(tau, rates.real))
+        phase = np.multiply.outer(tau, rates.imag)
+        features = np.hstack(
+            [
+                np.exp(np.multiply.outer(tau, eigenvalues[real].real)),
+                growth * np.cos(phase),
+                growth * np.sin(phase),
+            ]
+        )
+        weights = np.hstack(
+            [vectors[:, real].real, 2.0 * vectors[:, upper].real, -2.0 * vectors[:, upper].imag]
+        )
+        return features @ weights.T
 
     def _taylor(self, tau: np.ndarray, h: np.ndarray) -> np.ndarray:
         """``e^{J tau_i} h`` for all i, shape ``(len(tau), k)``."""

@@ -172,13 +172,144 @@ def _check_smoothness(reference: Reference, orders: np.ndarray) -> None:
 # Sub-intervals of the zero dynamics have ||J||_1 l <= _THETA; the Taylor series of eta is
 # truncated where its tail is below 2^-64 of the natural scale (see _series_terms).
 _THETA = 0.25
+# Zeros with |z| times the shortest piece above about _FAST are evaluated in closed form.
+_FAST = 16.0
 
 
-def _steady(J: np.ndarray, g: np.ndarray) -> np.ndarray:
-    """The steady state ``-J^-1 g`` of ``eta' = J eta + g`` (a solve, no inverse)."""
-    if J.size == 0:
-        return np.zeros(0)
-    return -np.linalg.solve(J, g)
+def _powers(J: np.ndarray, G: np.ndarray, count: int) -> np.ndarray:
+    """``M_q = J^-q G`` for ``q = 0..count``, shape ``(count + 1, k, m)`` (solves)."""
+    M = np.zeros((count + 1, *G.shape))
+    if J.size:
+        factor = scipy.linalg.lu_factor(J)
+        M[0] = G
+        for order in range(1, count + 1):
+            M[order] = scipy.linalg.lu_solve(factor, M[order - 1])
+    return M
+
+
+def _steady_map(J: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """``J^-1 G``: ``-J^-1 G y`` is the steady state of ``xi' = J xi + G y``."""
+    return _powers(J, G, 1)[1]
+
+
+def _split(J: np.ndarray, select) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``J = F blockdiag(T1, T2) F^-1`` with ``eig T1`` the eigenvalues ``select`` picks:
+    an ordered real Schur form ``J = V [[T1, T12], [0, T2]] V^T`` decoupled by the
+    Sylvester solution ``T1 Y - Y T2 = -T12``. Returns ``T1, T2, F^-1, F``."""
+    k = J.shape[0]
+    if k == 0:
+        return J, J, np.eye(0), np.eye(0)
+    T, V, count = scipy.linalg.schur(J, output="real", sort=select)
+    T1, T12, T2 = T[:count, :count], T[:count, count:], T[count:, count:]
+    Y = np.zeros((count, k - count))
+    if 0 < count < k:
+        Y = scipy.linalg.solve_sylvester(T1, -T2, -T12)
+    to, back = np.eye(k), np.eye(k)
+    to[:count, count:], back[:count, count:] = -Y, Y
+    return T1, T2, to @ V.T, V @ back
+
+
+def _speed_threshold(moduli: np.ndarray, shortest: float) -> float:
+    """The ``|z|`` separating slow from fast zeros: the widest ratio gap in ``|z|`` with the
+    fast side at ``_FAST <= |z| shortest <= 4 _FAST`` (``shortest`` the shortest piece),
+    so that the Sylvester decoupling is well conditioned; ``inf`` if no zero is fast."""
+    moduli = np.sort(moduli)
+    low, high = _FAST / shortest, 4.0 * _FAST / shortest
+    first = int(np.searchsorted(moduli, low))
+    if first == moduli.size:
+        return math.inf
+    last = int(np.searchsorted(moduli, high, side="right"))
+    candidates = np.arange(first, min(max(last, first + 1), moduli.size))  # fast: moduli[i:]
+    below = np.concatenate([[0.0], moduli])[candidates]  # the fastest slow zero, per split
+    with np.errstate(divide="ignore"):
+        split = int(candidates[np.argmax(moduli[candidates] / below)])
+    below = moduli[split - 1] if split else 0.5 * moduli[0]
+    return math.sqrt(below * moduli[split])
+
+
+def _blocks(J, G, lowest, widths):
+    """The decoupled blocks ``[slow stable, slow anti-stable, fast stable, fast
+    anti-stable]`` of ``J`` and the maps ``to_eta``, ``from_eta`` (``eta = to_eta xi``).
+
+    Fast: ``|z| >= ~_FAST / shortest piece``, and on every piece the particular solution
+    ``-sum_q J^-(q+1) G y^(q)`` has decreasing terms (:func:`_particular_orders` keeps
+    them all); otherwise all zeros count as slow (exact, only slower)."""
+    degree = lowest.shape[0] - 1
+    # a diagonal (exact, power-of-2) balancing first: companion matrices (the canonical
+    # method's J) are badly scaled, and the Sylvester decoupling would amplify it
+    J, scaling = scipy.linalg.matrix_balance(J, permute=False, separate=True)
+    scaling = scaling[0]
+    G = G / scaling[:, None]
+    threshold = _speed_threshold(np.abs(np.linalg.eigvals(J)), float(widths.min()))
+    for limit in (threshold, math.inf):
+        slow, fast, to, back = _split(J, lambda re, im, limit=limit: np.hypot(re, im) < limit)
+        parts = [_split(block, "lhp") for block in (slow, fast)]
+        to = scipy.linalg.block_diag(parts[0][2], parts[1][2]) @ to
+        back = back @ scipy.linalg.block_diag(parts[0][3], parts[1][3])
+        blocks = [parts[0][0], parts[0][1], parts[1][0], parts[1][1]]
+        count = fast.shape[0]
+        if count == 0:
+            break
+        M = _powers(scipy.linalg.block_diag(blocks[2], blocks[3]), (to @ G)[-count:], degree + 1)
+        if np.all(_particular_orders(M, lowest, widths) == degree):
+            break
+    return blocks, to / scaling[None, :], scaling[:, None] * back
+
+
+class _FastPart:
+    """The fast blocks (``|z| L >= ~_FAST`` on every piece) in closed form.
+
+    On piece ``b`` the full particular solution ``p = -sum_{q <= d} J^-(q+1) G y^(q)``
+    (terms decreasing: no cancellation; a polynomial, added to the PPoly) plus the
+    homogeneous ``e^{J_s (t - t_b)} c_b`` (stable block, anchored at the piece's start,
+    run forward from rest) and ``e^{J_u (t - t_{b+1})} d_b`` (anti-stable block, anchored
+    at its end, run backward from the final steady state). Both decay away from their
+    anchors, so no sub-interval grid: they are evaluated per instant by a
+    :class:`~mrff._propagator.Propagator`."""
+
+    def __init__(self, Ts, Tu, G, X, lowest, widths, breakpoints, initial, final):
+        degree = lowest.shape[0] - 1
+        stable = Ts.shape[0]
+        self.size = stable + Tu.shape[0]
+        self.breakpoints = breakpoints
+        Q = -_powers(scipy.linalg.block_diag(Ts, Tu), G, degree + 1)[1:]
+        self.polynomial = np.einsum("nk,qkm->qnm", X, Q)  # coefficients of y^(q) in x_d
+        self.X_stable, self.X_unstable = X[:, :stable], X[:, stable:]
+        self.stable, self.unstable = Propagator(Ts, self.X_stable), Propagator(Tu, X[:, stable:])
+        pieces = widths.size
+        full = np.full(pieces, degree)
+        left = _taylor_shift(lowest, np.arange(pieces), np.zeros(pieces))
+        right = _taylor_shift(lowest, np.arange(pieces), widths)
+        at_start, at_end = _particular_value(Q, left, full), _particular_value(Q, right, full)
+        initial_gap = _particular_value(Q, left[:1] - _constant(initial, left.shape), full[:1])[0]
+        final_gap = _particular_value(Q, right[-1:] - _constant(final, right.shape), full[:1])[0]
+        jumps = at_start[1:] - at_end[:-1]  # p(t_b+) - p(t_b-), b = 1..K-1
+        self.c = np.zeros((pieces, stable))
+        state = -initial_gap[:stable]
+        for b in range(pieces):
+            self.c[b] = state
+            state = scipy.linalg.expm(Ts * widths[b]) @ state
+            if b + 1 < pieces:
+                state = state - jumps[b, :stable]
+        self.stable_tail = state + final_gap[:stable]
+        self.d = np.zeros((pieces, Tu.shape[0]))
+        state = -final_gap[stable:]
+        steps = [scipy.linalg.expm(-Tu * width) for width in widths]
+        for b in range(pieces - 1, -1, -1):
+            self.d[b] = state
+            state = steps[b] @ state + (jumps[b - 1, stable:] if b else 0.0)
+        self.unstable_tail = initial_gap[stable:] + steps[0] @ self.d[0]
+        # eta_u at t_b+ and after the end, minus its initial steady state
+        values = at_start[:, stable:] + np.einsum("bij,bj->bi", np.array(steps), self.d)
+        steady = Q[0, stable:]
+        self.deviations = np.vstack([values, steady @ final]) - steady @ initial
+
+    def evaluate(self, t: np.ndarray, piece: int, derivative: int) -> np.ndarray:
+        """The homogeneous part on ``piece`` at ``t`` (all in that piece), ``(len(t), n)``."""
+        start, end = self.breakpoints[piece], self.breakpoints[piece + 1]
+        return self.stable.apply(t - start, self.c[piece], derivative) + self.unstable.apply(
+            t - end, self.d[piece], derivative
+        )
 
 
 def _taylor_shift(lowest: np.ndarray, piece: np.ndarray, offset: np.ndarray) -> np.ndarray:
@@ -372,53 +503,76 @@ class StateTrajectory:
     def _build(self, core: Core, tol: float) -> None:
         reference = self.reference
         breakpoints = np.array(reference.breakpoints)
-        degree = reference.degree
         k = core.J.shape[0]
-        # ordered real Schur form, stable block first, then decouple (Sylvester)
-        if k:
-            T, V, stable = scipy.linalg.schur(core.J, output="real", sort="lhp")
-        else:
-            T, V, stable = np.zeros((0, 0)), np.zeros((0, 0)), 0
-        T11, T12, T22 = T[:stable, :stable], T[:stable, stable:], T[stable:, stable:]
-        if 0 < stable < k:
-            Y = scipy.linalg.solve_sylvester(T11, -T22, -T12)
-        else:
-            Y = np.zeros((stable, k - stable))
-        to_eta = np.eye(k)
-        to_eta[:stable, stable:] = -Y
-        to_eta = to_eta @ V.T  # eta = to_eta xi
-        from_eta = np.eye(k)
-        from_eta[:stable, stable:] = Y
-        X_eta = core.X_slow @ (V @ from_eta)
-        J_eta = scipy.linalg.block_diag(T11, T22) if k else np.zeros((0, 0))
-        # M_q = J^-q G1 (solves, no inverse); the particular solution's Q_q = -M_{q+1}
-        M = np.zeros((degree + 2, k, self.n_inputs))
-        if k:
-            factor = scipy.linalg.lu_factor(core.J)
-            M[0] = core.G1
-            for order in range(1, degree + 2):
-                M[order] = scipy.linalg.lu_solve(factor, M[order - 1])
-        Q = -M[1:]
-        self._x_initial = (core.fast[0] + core.X_slow @ Q[0]) @ reference.initial_value
-        self._x_final = (core.fast[0] + core.X_slow @ Q[0]) @ reference.final_value
-        self._breakpoints = breakpoints
-        lowest = np.array(reference.coefficients)[::-1]  # (d + 1, K, m), lowest power first
         widths = np.diff(breakpoints)
+        lowest = np.array(reference.coefficients)[::-1]  # (d + 1, K, m), lowest power first
+        self._breakpoints = breakpoints
+        Q0 = -_steady_map(core.J, core.G1)
+        self._x_initial = (core.fast[0] + core.X_slow @ Q0) @ reference.initial_value
+        self._x_final = (core.fast[0] + core.X_slow @ Q0) @ reference.final_value
         if k == 0:
             # no zero dynamics: x_d is the polynomial part alone, on the reference's pieces
             inputs = _taylor_shift(lowest, np.arange(widths.size), np.zeros(widths.size))
             self._set_polynomial(_polynomial_part(core.fast, inputs), breakpoints)
-            self._stable = self._unstable = None
+            self._stable = self._unstable = self._fast = None
             self.preactuation, self.start = 0.0, float(breakpoints[0])
             return
-        # Per piece j, xi = p + delta with p = sum_{q <= K_j} Q_q y^(q) a truncated
-        # particular solution: the terms are kept while they decrease (fast zeros, where
-        # the full sum is accurate and delta is small), none when |z| times the piece is
-        # small (there the full sum cancels catastrophically). delta' = J delta + r with the
-        # polynomial r = M_{K_j + 1} y^(K_j + 1), and xi continuous.
+        # eta = to_eta xi: decoupled blocks [slow stable, slow anti-stable, fast stable,
+        # fast anti-stable] (ordered real Schur forms, Sylvester decoupling)
+        blocks, to_eta, from_eta = _blocks(core.J, core.G1, lowest, widths)
+        X_eta, G_eta = core.X_slow @ from_eta, to_eta @ core.G1
+        slow = blocks[0].shape[0] + blocks[1].shape[0]
+        fast_part = _FastPart(
+            *blocks[2:],
+            G_eta[slow:],
+            X_eta[:, slow:],
+            lowest,
+            widths,
+            breakpoints,
+            reference.initial_value,
+            reference.final_value,
+        )
+        slow_part = self._slow_part(
+            core, blocks[0], blocks[1], G_eta[:slow], X_eta[:, :slow], fast_part, lowest, widths
+        )
+        # outside the reference's span: homogeneous decay to the steady states
+        stable_slow = blocks[0].shape[0]
+        self._fast = fast_part if fast_part.size else None
+        self._stable = Propagator(
+            scipy.linalg.block_diag(blocks[0], blocks[2]),
+            np.hstack([X_eta[:, :stable_slow], fast_part.X_stable]),
+        )
+        self._stable_tail = np.concatenate([slow_part["stable_tail"], fast_part.stable_tail])
+        unstable_J = scipy.linalg.block_diag(blocks[1], blocks[3])
+        self._unstable = Propagator(
+            unstable_J, np.hstack([X_eta[:, stable_slow:slow], fast_part.X_unstable])
+        )
+        self._unstable_tail = np.concatenate([slow_part["unstable_tail"], fast_part.unstable_tail])
+        deviations = np.hstack([slow_part["deviations"], fast_part.deviations])
+        self.preactuation = self._preactuation_length(
+            unstable_J, self._unstable_tail, deviations, tol
+        )
+        self.start = float(breakpoints[0] - self.preactuation)
+
+    def _slow_part(self, core, T11, T22, G, X, fast_part, lowest, widths) -> dict:
+        """The slow blocks (``|z| L`` small) on the refined grid, into the one PPoly.
+
+        Per piece j, ``eta = p + delta`` with ``p = sum_{q <= K_j} Q_q y^(q)`` a truncated
+        particular solution: the terms are kept while they decrease, none when ``|z|``
+        times the piece is small (there the full sum cancels catastrophically).
+        ``delta' = J delta + r`` with the polynomial ``r = M_{K_j + 1} y^(K_j + 1)`` is its
+        Taylor series on sub-intervals with ``||J|| l <= _THETA`` (no particular solution
+        in it), and ``eta`` is continuous. The fast blocks' particular solution, a
+        polynomial, is added to the PPoly here too."""
+        reference = self.reference
+        breakpoints = self._breakpoints
+        degree = reference.degree
+        stable = T11.shape[0]
+        k = stable + T22.shape[0]
+        J_eta = scipy.linalg.block_diag(T11, T22)
+        M = _powers(J_eta, G, degree + 1)  # M_q = J^-q G (solves); Q_q = -M_{q+1}
+        Q = -M[1:]
         kept = _particular_orders(M, lowest, widths)
-        # Sub-intervals with ||J|| l <= _THETA: on each, delta is its Taylor series about
-        # the left end, truncated past round-off (no particular solution in it).
         norm = max(np.linalg.norm(block, 1) if block.size else 0.0 for block in (T11, T22))
         counts = np.maximum(1, np.ceil(norm * widths / _THETA)).astype(np.int64)
         piece = np.repeat(np.arange(widths.size), counts)
@@ -430,33 +584,33 @@ class StateTrajectory:
         terms = _series_terms(norm * lengths.max(), degree)
         left = _taylor_shift(lowest, piece, starts - breakpoints[piece])
         right = _taylor_shift(lowest, piece, grid[1:] - breakpoints[piece])
-        QE = np.einsum("ij,qjm->qim", to_eta, Q)  # Q_q in eta coordinates
-        ME = np.einsum("ij,qjm->qim", to_eta, M)
         forced_left = np.zeros((piece.size, degree + 1, k))
         forced_right = np.zeros((piece.size, degree + 1, k))
         coefficients = np.zeros((piece.size, max(terms, degree + 1), self.n_states))
+        polynomial = _pad_orders(core.fast, degree + 1)
+        polynomial[: degree + 1] += fast_part.polynomial  # X_f p_f, all orders
         for order in np.unique(kept):
             members = np.nonzero(kept[piece] == order)[0]
-            residual = ME[order + 1]
+            residual = M[order + 1]
             forced_left[members] = _derivative_series(left[members], order + 1) @ residual.T
             forced_right[members] = _derivative_series(right[members], order + 1) @ residual.T
-            total = core.fast.copy() if order < 0 else _pad_orders(core.fast, order + 1)
-            total[: order + 1] += np.einsum("ij,qjm->qim", core.X_slow, Q[: order + 1])
+            total = polynomial.copy()
+            total[: order + 1] += np.einsum("ij,qjm->qim", X, Q[: order + 1])
             coefficients[members, : degree + 1] += _polynomial_part(total, left[members])
-        # p in eta coordinates at both ends of the pieces, minus the steady states there
-        at_start = _particular_value(QE, left[first], kept)  # P(t_j+), (K, k)
-        at_end = _particular_value(QE, right[np.append(first[1:], piece.size) - 1], kept)
+        # p at both ends of the pieces, minus the steady states there
+        at_start = _particular_value(Q, left[first], kept)  # P(t_j+), (K, k)
+        at_end = _particular_value(Q, right[np.append(first[1:], piece.size) - 1], kept)
         jumps = np.zeros((piece.size + 1, k))  # P(t_s+) - P(t_s-) at sub-interval starts
         jumps[first[1:]] = at_start[1:] - at_end[:-1]
-        initial_gap = at_start[0] - QE[0] @ reference.initial_value  # P(t_0+) - eta(t_0-)
+        initial_gap = at_start[0] - Q[0] @ reference.initial_value  # P(t_0+) - eta(t_0-)
         if kept[0] >= 0:  # P(t_0+) - eq_0 without the cancellation of Q_0 y
             initial_gap = _particular_value(
-                QE, left[:1] - _constant(reference.initial_value, left.shape), kept[:1]
+                Q, left[:1] - _constant(reference.initial_value, left.shape), kept[:1]
             )[0]
-        final_gap = at_end[-1] - QE[0] @ reference.final_value  # P(t_K-) - eta(t_K+)
+        final_gap = at_end[-1] - Q[0] @ reference.final_value  # P(t_K-) - eta(t_K+)
         if kept[-1] >= 0:
             final_gap = _particular_value(
-                QE, right[-1:] - _constant(reference.final_value, right.shape), kept[-1:]
+                Q, right[-1:] - _constant(reference.final_value, right.shape), kept[-1:]
             )[0]
         # delta at the sub-interval starts: stable block forward from rest, anti-stable
         # block backward from its final steady state (stable inversion); forced parts for
@@ -486,20 +640,19 @@ class StateTrajectory:
             for index in range(piece.size - 1, -1, -1):
                 start[index, block] = steps[piece[index]] @ state + forced[index]
                 state = start[index, block] + jumps[index, block]
-        delta = _series(J_eta, start, forced_left, terms)  # (terms, S, k)
-        coefficients[:, :terms] += np.einsum("nk,qsk->sqn", X_eta, delta)
+        if k:
+            delta = _series(J_eta, start, forced_left, terms)  # (terms, S, k)
+            coefficients[:, :terms] += np.einsum("nk,qsk->sqn", X, delta)
         self._set_polynomial(coefficients, grid)
-        # outside the reference's span: homogeneous decay to the steady states
-        self._stable = Propagator(T11, X_eta[:, :stable])
-        self._stable_tail = end_stable + final_gap[:stable]
-        self._unstable = Propagator(T22, X_eta[:, stable:])
-        self._unstable_tail = start[0, stable:] + initial_gap[stable:]
         deviations = np.vstack(
-            [start[first, stable:] + at_start[:, stable:], QE[0, stable:] @ reference.final_value]
+            [start[first, stable:] + at_start[:, stable:], Q[0, stable:] @ reference.final_value]
         )
-        deviations -= QE[0, stable:] @ reference.initial_value
-        self.preactuation = self._preactuation_length(T22, self._unstable_tail, deviations, tol)
-        self.start = float(breakpoints[0] - self.preactuation)
+        deviations -= Q[0, stable:] @ reference.initial_value
+        return {
+            "stable_tail": end_stable + final_gap[:stable],
+            "unstable_tail": start[0, stable:] + initial_gap[stable:],
+            "deviations": deviations,
+        }
 
     def _set_polynomial(self, coefficients: np.ndarray, grid: np.ndarray) -> None:
         """``x_d`` on ``[t_0, t_K)`` from its Taylor coefficients ``(S, order, n)``."""
@@ -548,24 +701,35 @@ class StateTrajectory:
         t = times_array(t)
         if isinstance(derivative, bool) or derivative not in (0, 1):
             raise ParameterError(f"derivative must be 0 or 1, got {derivative!r}")
+        if t.size > 1 and np.any(t[1:] < t[:-1]):
+            order = np.argsort(t, kind="stable")
+            result = np.empty((t.size, self.n_states))
+            result[order] = self._sorted(t[order], derivative)
+            return result
+        return self._sorted(t, derivative)
+
+    def _sorted(self, t: np.ndarray, derivative: int) -> np.ndarray:
+        """``x_d`` (or ``x_d'``) at nondecreasing instants: contiguous runs before the
+        preactuation, in it, per piece of the reference, and after its end."""
         breakpoints = self._breakpoints
-        result = np.zeros((t.size, self.n_states))
-        before = t < breakpoints[0]
-        after = t >= breakpoints[-1]
-        inside = ~(before | after)
-        polynomial = self._poly_derivative if derivative else self._poly
-        if np.any(inside):
-            result[inside] = polynomial(t[inside])
-        if derivative == 0:
-            result[before] = self._x_initial
-            result[after] = self._x_final
-        if self._stable is not None and np.any(after):
-            tau = t[after] - breakpoints[-1]
-            result[after] += self._stable.apply(tau, self._stable_tail, derivative)
-        preactuation = before & (t >= self.start)
-        if self._unstable is not None and np.any(preactuation):
-            tau = t[preactuation] - breakpoints[0]
-            result[preactuation] += self._unstable.apply(tau, self._unstable_tail, derivative)
+        result = np.empty((t.size, self.n_states))
+        early, first, last = np.searchsorted(t, [self.start, breakpoints[0], breakpoints[-1]])
+        result[:first] = 0.0 if derivative else self._x_initial
+        result[last:] = 0.0 if derivative else self._x_final
+        if last > first:
+            polynomial = self._poly_derivative if derivative else self._poly
+            result[first:last] = polynomial(t[first:last])
+        if self._fast is not None:
+            cuts = np.searchsorted(t, breakpoints)
+            for piece in np.nonzero(cuts[1:] > cuts[:-1])[0]:
+                run = slice(cuts[piece], cuts[piece + 1])
+                result[run] += self._fast.evaluate(t[run], piece, derivative)
+        if self._stable is not None and last < t.size:
+            tau = t[last:] - breakpoints[-1]
+            result[last:] += self._stable.apply(tau, self._stable_tail, derivative)
+        if self._unstable is not None and first > early:
+            tau = t[early:first] - breakpoints[0]
+            result[early:first] += self._unstable.apply(tau, self._unstable_tail, derivative)
         return result
 
     def input(self, t) -> np.ndarray:
