@@ -12,8 +12,24 @@ piecewise-polynomial reference (:class:`mrff.Reference`). Two methods:
     The paper's SISO method, eqs. (1)-(4), on the controllable canonical form, mapped into
     the user's realization.
 
-The dynamic part is evaluated in closed form: on each polynomial piece a particular
-solution, plus matrix exponentials of the zero dynamics started at the break points.
+The dynamic part ``xi' = J xi + G1 y`` is split by speed. An ordered real Schur form,
+after a diagonal balancing and decoupled by a Sylvester solve (as the stable/anti-stable
+split), separates the zeros at the widest ratio gap in ``|z|`` near
+``|z| L = _FAST`` (``L`` the shortest piece), so the decoupling is well conditioned:
+
+- **fast** zeros (``|z| L >~ 16``, and the particular solution's terms shrink on every
+  piece): the full particular solution ``-sum_k J^-(k+1) G1 y^(k)`` has no cancellation
+  (a polynomial, stored with the rest of ``x_d``), and the homogeneous corrections
+  ``e^{J (t - t_b)} Delta_b`` decay away from their break points: both in closed form,
+  the corrections evaluated per instant (modal, in real arithmetic), on no grid.
+- **slow** zeros: the full particular solution would cancel catastrophically
+  (``(|z| L)^-(d+1)`` of the digits), so a truncated one plus a Taylor series on
+  sub-intervals with ``||J_slow|| l <= 1/4``; the split bounds ``|z_slow| L <= 64``, so
+  the grid is coarse (about ``256 w / L`` sub-intervals on a piece of width ``w`` for a
+  well-conditioned ``J``; 139 for the n = 100 random plant with zeros to 1.6e4 rad/s,
+  5133 with everything on the grid).
+
+Either way the error is round-off, checked against a 50-digit reference.
 Stable zeros run forward (causal); unstable zeros run backward from the end of the
 reference (stable inversion), so that ``x_d`` starts before the reference does
 (preactuation), truncated where the anti-causal part has decayed to a stated tolerance.
