@@ -1,11 +1,10 @@
 """Design scaling: ``state_trajectory`` + ``MultirateFeedforward`` construction for random
 stable plants, n = 4..200 states, m = 1..8 inputs (= outputs).
 
-The default index choice enumerates every composition of n into m parts (``admissible_
-indices``): C(n + m - 1, m - 1) candidates, combinatorial, refused above 200,000. So the
-design is timed with explicit indices (the most even admissible hold pattern: every
-sigma_l divides N = max sigma_l) and, where the candidate count is small, also with the
-default search.
+The design is timed with explicit indices (the most even admissible hold pattern: every
+sigma_l divides N = max sigma_l) and, up to n = DEFAULT_SEARCH_MAX_N, also with the default
+index search of ``admissible_indices`` (which generates only the tuples that satisfy the
+hold rule, shortest frames first, and evaluates at most 2,000 of them).
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from mrff.errors import MRFFError
 
 TARGET_N, TARGET_M, TARGET_SECONDS = 100, 6, 1.0
 T_U = 200e-6
-DEFAULT_SEARCH_LIMIT = 2_000  # candidates; above this the default search is not timed
+DEFAULT_SEARCH_MAX_N = 100  # above this order the default search is not timed
 
 
 def random_plant(n: int, m: int, rng: np.random.Generator) -> control.StateSpace:
@@ -114,15 +113,17 @@ def run(config: Config) -> Section:
                     [str(n), str(m), str(indices), f"failed: {type(exc).__name__}: {str(exc)[:80]}"]
                 )
                 continue
-            candidates = math.comb(n + m - 1, m - 1)
-            if candidates <= DEFAULT_SEARCH_LIMIT:
-                search, _ = best_of(
-                    lambda p=plant: _quiet(lambda: mrff.admissible_indices(p, T_u=T_U)),
-                    1 if n >= 50 else min(3, repeats),
-                )
-                default = seconds(st_time + search + ff_time)
+            if n <= DEFAULT_SEARCH_MAX_N:
+                try:
+                    search, choices = best_of(
+                        lambda p=plant: _quiet(lambda: mrff.admissible_indices(p, T_u=T_U)),
+                        1 if n >= 50 else min(3, repeats),
+                    )
+                    default = f"{seconds(st_time + search + ff_time)} -> {choices[0].indices}"
+                except MRFFError as exc:
+                    default = f"failed: {type(exc).__name__}"
             else:
-                default = f"not timed ({candidates:,} candidates)"
+                default = "not timed"
             if (n, m) == (TARGET_N, TARGET_M):
                 target_time = total
             rows.append(
@@ -140,9 +141,9 @@ def run(config: Config) -> Section:
             )
     section.text(
         f"Random stable plants (seeded), T_u = {T_U * 1e6:g} us, a 7th-order point-to-point "
-        "reference on every output. Explicit even indices; the last column adds the default "
-        f"admissible-index search where it has at most {DEFAULT_SEARCH_LIMIT:,} candidates "
-        "(the library refuses above 200,000)."
+        "reference on every output. Explicit even indices; the last column is the design "
+        f"with the default admissible-index search instead (n <= {DEFAULT_SEARCH_MAX_N}) and "
+        "the choice it makes."
     )
     section.table(
         [
@@ -165,7 +166,7 @@ def run(config: Config) -> Section:
                 seconds(target_time),
                 f"<= {seconds(TARGET_SECONDS)}",
                 target_time <= TARGET_SECONDS,
-                "the default index search would enumerate 96,560,646 candidates (refused)",
+                "explicit indices; the default search is in the table",
             )
         )
     return section

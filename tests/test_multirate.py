@@ -14,6 +14,7 @@ import scipy.signal
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from conftest import random_stable_matrix
 from mrff.errors import (
     DimensionError,
     FrameError,
@@ -172,14 +173,25 @@ def test_stage_admissible_indices_and_pick(stage_plant, balanced):
         assert {c.indices for c in choices} == STAGE_CHOICES
         assert choices[0].indices == (2, 2)
         assert bounds[0] < choices[0].condition_number < bounds[1]
-        numbers = [c.condition_number for c in choices]
-        assert numbers == sorted(numbers)
+        # all inputs used first, each group by condition number
+        keys = [(0 in c.indices, c.condition_number) for c in choices]
+        assert keys == sorted(keys)
         A, B, _, _ = plant_matrices(plant)
         for choice in choices:
             independent = np.linalg.cond(lifted_B_by_scipy(A, B, choice.indices, T_U))
             assert choice.condition_number == pytest.approx(independent, rel=1e-6)
             assert choice.samples_per_frame == max(choice.indices)
         assert design(plant).indices == (2, 2)  # default pick; no warning (warnings are errors)
+
+
+def test_choices_that_leave_an_input_unused_come_last():
+    rng = np.random.default_rng(11)
+    A = random_stable_matrix(rng, 6)
+    plant = (A, rng.standard_normal((6, 3)), rng.standard_normal((3, 6)))
+    choices = admissible_indices(plant, T_u=0.05)
+    unused = [0 in c.indices for c in choices]
+    assert unused == sorted(unused) and not unused[0] and any(unused)
+    assert all(sigma >= 1 for sigma in MultirateFeedforward(plant, T_u=0.05).indices)
 
 
 def test_dependent_selection_is_not_admissible():

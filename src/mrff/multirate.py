@@ -288,10 +288,12 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
     Returns
     -------
     list of IndexChoice
-        Sorted by the 2-norm condition number of the lifted ``B`` in the plant's own
-        realization (the quantity that decides how many digits the solve of eq. (44) keeps),
-        then by ``N`` (shorter frames first), then by the indices. Empty when no choice is
-        admissible.
+        Choices that use every input (all ``sigma_l >= 1``) first, then those that leave
+        an input unused (their sub-interval inputs cancel each other and their intersample
+        motion is orders of magnitude larger); within each group by the 2-norm condition
+        number of the lifted ``B`` in the plant's own realization (the quantity that
+        decides how many digits the solve of eq. (44) keeps), then by ``N`` (shorter frames
+        first), then by the indices.
 
     Raises
     ------
@@ -325,7 +327,10 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
         condition_number = _condition(lifter.lifted_B(indices, lengths))
         if _invertible(condition_number, n):
             choices.append(IndexChoice(indices, condition_number, max(indices)))
-    choices.sort(key=lambda c: (c.condition_number, c.samples_per_frame, c.indices))
+    # choices that use every input first: an unused input leaves the others to move the
+    # state alone, and their sub-interval inputs then cancel each other
+    # (INPUT_AMPLIFICATION_THRESHOLD) with orders of magnitude more intersample motion
+    choices.sort(key=lambda c: (0 in c.indices, c.condition_number, c.samples_per_frame, c.indices))
     if not choices:
         raise UnsupportedPlantError(
             "no choice of controllability indices gives an invertible lifted B at "
@@ -364,9 +369,9 @@ class MultirateFeedforward:
         Fast (input hold) period in s, > 0.
     indices : sequence of int, optional
         Generalized controllability indices ``(sigma_1, ..., sigma_m)``. By default the
-        first of :func:`admissible_indices`: the smallest condition number of the lifted
-        ``B`` in this realization. For the paper's stage this is ``(2, 2)``, in physical
-        and in balanced coordinates.
+        first of :func:`admissible_indices`: among the choices that use every input, the
+        smallest condition number of the lifted ``B`` in this realization. For the paper's
+        stage this is ``(2, 2)``, in physical and in balanced coordinates.
 
     Attributes
     ----------
