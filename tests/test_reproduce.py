@@ -320,3 +320,23 @@ def test_options_defaults_are_the_papers():
     assert options.T_u == 200e-6 and options.indices == (2, 2)
     assert options.stroke == (1e-4, 1e-4) and options.move_duration == 0.02
     assert options.duration == 0.04
+
+
+@pytest.mark.slow
+def test_readme_reproduction_table_matches_results(run):
+    """The numbers the README quotes are what `mrff reproduce` measures (2 digits)."""
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    table = readme.split("<!-- reproduction-table", 1)[1].split("\n\n", 1)[0]
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "e-" in line]
+    results = json.loads((run["out"] / "results.json").read_text())["methods"]
+    assert len(rows) == 3
+    for row, method in zip(rows, ("proposed", "conventional_1", "conventional_2"), strict=True):
+        quoted = [float(cell) for cell in row.strip("|").split("|")[1:]]
+        measured = [results[method]["errors"][name]["frame"] for name in ("x_m", "theta_y")]
+        if method == "proposed":  # round-off: the same order of magnitude, below 1e-12 stroke
+            for q, m in zip(quoted, measured, strict=True):
+                assert 0.1 * q <= m <= 10 * q and m <= 1e-12 * 1e-4
+        else:
+            np.testing.assert_allclose(quoted, measured, rtol=0.06)
