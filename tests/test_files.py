@@ -478,6 +478,48 @@ def test_existing_table_is_replaced_only_on_success(tmp_path, signal, monkeypatc
     assert sorted(p.name for p in tmp_path.iterdir()) == ["u.csv"]
 
 
+def _old_tables(tmp_path, existing):
+    """Targets u.csv, u.npz, u.mat, u.h; those in ``existing`` are made with old contents."""
+    paths = [tmp_path / f"u.{ext}" for ext in ("csv", "npz", "mat", "h")]
+    old = {}
+    for path in paths:
+        if path.suffix[1:] in existing:
+            old[path.name] = f"previous {path.name}".encode()
+            path.write_bytes(old[path.name])
+    return paths, old
+
+
+# every os.replace of a write over four existing targets: each is moved aside, then placed
+@pytest.mark.parametrize("call", range(1, 9))
+def test_failed_rename_keeps_the_previous_files(tmp_path, signal, monkeypatch, call):
+    paths, old = _old_tables(tmp_path, {"csv", "npz", "mat", "h"})
+    calls = fail_replace_at(monkeypatch, call)
+    with pytest.raises(OSError, match="No space left"):
+        write_feedforward_tables(paths, signal)
+    assert len(calls) >= call
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old  # no backup is left
+
+
+@pytest.mark.parametrize("call", range(1, 7))
+def test_failed_rename_with_some_files_existing(tmp_path, signal, monkeypatch, call):
+    # csv and mat exist (2 renames each), npz and h are new (1 rename each)
+    paths, old = _old_tables(tmp_path, {"csv", "mat"})
+    fail_replace_at(monkeypatch, call)
+    with pytest.raises(OSError, match="No space left"):
+        write_feedforward_tables(paths, signal)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old
+
+
+def test_successful_write_over_existing_files_leaves_no_backup(tmp_path, signal):
+    paths, old = _old_tables(tmp_path, {"csv", "h"})
+    os.chmod(paths[0], 0o640)
+    write_feedforward_tables(paths, signal)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["u.csv", "u.h", "u.mat", "u.npz"]
+    np.testing.assert_array_equal(read_feedforward(paths[0]).values, signal.values)
+    assert paths[3].read_bytes() != old["u.h"]
+    assert paths[0].stat().st_mode & 0o777 == 0o640  # the replaced file's mode is kept
+
+
 BAD_WRITES = [
     ({"path": "u.xlsx"}, FileFormatError, r"unknown extension '\.xlsx'.*\.csv, \.npz, \.mat"),
     ({"input_units": ["N"]}, ParameterError, r"input_units has 1 entries for a signal with 3"),

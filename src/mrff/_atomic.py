@@ -2,8 +2,11 @@
 
 Each file is first written in full to a temporary file in its target's directory (same
 file system, so the rename is atomic), flushed and ``fsync``-ed; only when every one is
-complete are they renamed onto the targets with :func:`os.replace`. On any failure the
-temporary files, and the targets already renamed in the same call, are removed.
+complete are they renamed onto the targets with :func:`os.replace`. A target that already
+exists is first moved aside to a hidden backup name in its folder (``os.replace`` again).
+On any failure the temporary files and the targets already placed in the same call are
+removed and the backups are moved back, so the previous versions of the files survive; on
+success the backups are deleted.
 """
 
 from __future__ import annotations
@@ -19,12 +22,42 @@ __all__ = ["atomic_file", "missing_folders", "write_all"]
 
 
 def write_all(paths: Sequence[Path], contents: Sequence[bytes]) -> tuple[Path, ...]:
+    """Write ``contents[i]`` to ``paths[i]`` for every ``i``, all or nothing.
+
+    Parameters
+    ----------
+    paths : sequence of pathlib.Path
+        Targets, in distinct locations; their folders must exist.
+    contents : sequence of bytes
+        The full contents of each target.
+
+    Returns
+    -------
+    tuple of pathlib.Path
+        ``paths``.
+
+    Raises
+    ------
+    OSError
+        When a file cannot be written or renamed. Then no target is left changed: new
+        files are removed and files that existed before hold their old contents again.
+    """
     temporaries: list[str] = []
     placed: list[Path] = []
+    backups: list[tuple[str, Path]] = []  # (backup name, target) of the targets moved aside
     try:
         for path, data in zip(paths, contents, strict=True):
             temporaries.append(_write_temporary(path, data))
         for temporary, path in zip(temporaries, paths, strict=True):
+            if os.path.lexists(path):
+                backup = _backup_name(path)
+                try:
+                    os.replace(path, backup)
+                except BaseException:
+                    with contextlib.suppress(FileNotFoundError):
+                        os.unlink(backup)  # the empty placeholder
+                    raise
+                backups.append((backup, path))
             os.replace(temporary, path)
             placed.append(path)
     except BaseException:
@@ -34,8 +67,22 @@ def write_all(paths: Sequence[Path], contents: Sequence[bytes]) -> tuple[Path, .
         for path in placed:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(path)
+        for backup, path in reversed(backups):
+            # best effort: a backup that cannot be moved back stays under its hidden name
+            with contextlib.suppress(OSError):
+                os.replace(backup, path)
         raise
+    for backup, _ in backups:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(backup)
     return tuple(paths)
+
+
+def _backup_name(path: Path) -> str:
+    # a fresh hidden name beside the target (same folder, so the rename is atomic)
+    descriptor, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".old")
+    os.close(descriptor)
+    return name
 
 
 def _write_temporary(path: Path, data: bytes) -> str:

@@ -180,10 +180,11 @@ def write_feedforward_tables(
     """Write the same table to several files, all or nothing.
 
     Every file is first written in full to a temporary file beside its target; only
-    when all are complete are they renamed onto the targets. If anything fails, the
-    temporary files and the targets already renamed in this call are removed, so no
-    partial set of outputs remains (files of the same name that existed before are
-    replaced only on success).
+    when all are complete are they renamed onto the targets (a target that exists is
+    first moved aside to a hidden backup beside it). If anything fails, the temporary
+    files and the targets already renamed in this call are removed and the backups are
+    moved back, so no partial set of outputs remains and files of the same name that
+    existed before keep their old contents.
 
     Parameters
     ----------
