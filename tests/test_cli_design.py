@@ -161,6 +161,13 @@ def _npz_plant(tmp_path):
     return str(path)
 
 
+def _toml_with_duration(tmp_path, duration):
+    text = Path(STAGE).read_text()
+    path = tmp_path / "long.toml"
+    path.write_text(text.replace("duration = 0.04", f"duration = {duration!r}"))
+    return str(path)
+
+
 BAD_INVOCATIONS = [
     (lambda t: [STAGE, "--T-u", "-1"], r"--T-u must be positive, got -1\.0 s"),
     (lambda t: [STAGE, "--T-u", "nan"], r"--T-u must be finite"),
@@ -168,7 +175,17 @@ BAD_INVOCATIONS = [
     (lambda t: [STAGE, "--indices", "3,3"], r"indices .*(sum|n =|4)"),
     (lambda t: [STAGE, "--indices", "a,b"], r"indices must be comma-separated integers"),
     (lambda t: [STAGE, "--format", "csv,xls"], r"unknown format\(s\) xls"),
-    (lambda t: [STAGE, "--duration", "0.01"], r"shorter than the reference"),
+    (lambda t: [STAGE, "--duration", "0.01"], r"--duration = 0\.01 s is shorter than the ref"),
+    # 1e6 s at T_u = 200 us: 5e9 samples, refused before anything large is allocated
+    (
+        lambda t: [STAGE, "--duration", "1e6"],
+        r"--duration = 1e\+06 s at T_u = 0\.0002 s needs 5000000000 samples.*at most 5e\+06 "
+        r"samples.*shorten the duration \(--duration\) or lengthen T_u \(--T-u\)",
+    ),
+    (lambda t: [STAGE, "--T-u", "1e-9"], r"T_u = 1e-09 s needs 40000000 samples"),
+    # 4e6 samples are allowed by count, but verifying them would need about 4.6 GB
+    (lambda t: [STAGE, "--duration", "800"], r"needs 4000000 samples.*about 4\.61 GB"),
+    (lambda t: [_toml_with_duration(t, 1e5)], r"\[design\] duration = 100000 s at T_u"),
     (lambda t: [STAGE, "--name", "u-ff"], r"--name must be a C/MATLAB identifier"),
     (lambda t: [STAGE, "--out", "x", "--out-dir", "y"], r"not allowed with argument"),
     (lambda t: [STAGE, "--tolerance", "1e-30"], r"verification failed: .*no file was written"),
@@ -209,7 +226,7 @@ def test_failed_write_leaves_nothing(tmp_path, capsys, monkeypatch):
     out_dir = tmp_path / "new" / "tables"
     code = main(["design", STAGE, "--out-dir", str(out_dir)])
     captured = capsys.readouterr()
-    assert code == 1
+    assert code == 2  # the CLI's rule: an error is one line and exit code 2
     assert "No space left on device" in captured.err and "nothing was written" in captured.err
     assert captured.err.count("\n") == 1
     assert not (tmp_path / "new").exists()  # the folders it created are removed too

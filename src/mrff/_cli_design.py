@@ -22,6 +22,10 @@ from mrff.errors import FrameError, ParameterError
 FORMATS = ("csv", "npz", "mat", "h")
 DEFAULT_TOLERANCE = 1e-9
 INTERSAMPLE_POINTS = 8
+#: Most T_u samples (preactuation included) that ``mrff design`` computes and verifies.
+MAX_SAMPLES = 5_000_000
+#: Most memory in bytes the verification may take (estimated by :func:`verification_bytes`).
+MAX_VERIFICATION_BYTES = 4_000_000_000
 
 
 def _indices(text: str) -> tuple[int, ...]:
@@ -155,13 +159,16 @@ def design(arguments: argparse.Namespace) -> DesignOutcome:
         )
     T_u = positive_scalar(T_u, "--T-u", unit="s")
     indices = arguments.indices if arguments.indices is not None else source.indices
-    duration = arguments.duration if arguments.duration is not None else source.duration
+    duration, duration_name = arguments.duration, "--duration"
+    if duration is None:
+        duration, duration_name = source.duration, "[design] duration"
     if duration is None:
         duration = 2.0 * (reference.end - reference.start)
-    duration = positive_scalar(duration, "--duration", unit="s")
+        duration_name = "the default duration (twice the reference's length)"
+    duration = positive_scalar(duration, duration_name, unit="s")
     if duration < reference.end - reference.start:
         raise ParameterError(
-            f"--duration {duration:g} s is shorter than the reference "
+            f"{duration_name} = {duration:g} s is shorter than the reference "
             f"({reference.end - reference.start:g} s); the move would not be completed"
         )
     tolerance = positive_scalar(arguments.tolerance, "--tolerance")
@@ -174,6 +181,7 @@ def design(arguments: argparse.Namespace) -> DesignOutcome:
         trajectory = state_trajectory(design_plant, reference)
         feedforward = MultirateFeedforward(design_plant, T_u=T_u, indices=indices)
         admissible = () if indices is not None else tuple(admissible_indices(design_plant, T_u=T_u))
+        _check_size(feedforward, trajectory, duration, duration_name, plant)
         signal = feedforward.input(trajectory, duration=duration)
     messages = tuple(str(warning.message) for warning in caught)
     # verify in the file's own realization, at every T_u and between samples
@@ -205,6 +213,43 @@ def design(arguments: argparse.Namespace) -> DesignOutcome:
             "no file was written (try --realization balanced or other --indices)"
         )
     return outcome
+
+
+def verification_bytes(samples: int, n: int, m: int, p: int) -> int:
+    """Estimated peak memory in bytes of verifying ``samples`` T_u samples.
+
+    The simulation keeps, at each of the ``INTERSAMPLE_POINTS + 1`` instants per T_u, the
+    state (n) and a temporary of it, the held input (m), the output and the desired
+    output (2 p) and two time values, as doubles. Measured for the stage (n = 4, m = p = 2):
+    about 0.9 kB per sample; this estimate gives 1.2 kB.
+    """
+    return 8 * samples * (INTERSAMPLE_POINTS + 1) * (2 * n + m + 2 * p + 2)
+
+
+def _check_size(feedforward, trajectory, duration: float, duration_name: str, plant) -> None:
+    """Refuse, before anything large is allocated, a design too long to compute and verify.
+
+    Raises
+    ------
+    ParameterError
+        If the feedforward would have more than :data:`MAX_SAMPLES` samples of T_u
+        (preactuation included) or its verification would need more than
+        :data:`MAX_VERIFICATION_BYTES`.
+    """
+    first, last = feedforward.frame_range(trajectory, duration=duration)
+    N = feedforward.samples_per_frame
+    samples = (last - first) * N
+    memory = verification_bytes(samples, plant.nstates, plant.ninputs, plant.noutputs)
+    if samples <= MAX_SAMPLES and memory <= MAX_VERIFICATION_BYTES:
+        return
+    preactuation = f", {-first * N} of them preactuation" if first < 0 else ""
+    raise ParameterError(
+        f"{duration_name} = {duration:g} s at T_u = {feedforward.T_u:g} s needs {samples} "
+        f"samples{preactuation}, and verifying them with {INTERSAMPLE_POINTS} points inside "
+        f"each T_u about {memory / 1e9:.3g} GB; mrff design allows at most {MAX_SAMPLES:.0e} "
+        f"samples and {MAX_VERIFICATION_BYTES / 1e9:g} GB: shorten the duration (--duration) "
+        "or lengthen T_u (--T-u)"
+    )
 
 
 def _with_unit(name: str, units, index: int) -> str:
@@ -323,7 +368,7 @@ def run(arguments: argparse.Namespace) -> int:
             f"mrff design: error: cannot write {where}: {detail}; nothing was written",
             file=sys.stderr,
         )
-        return 1
+        return 2
     print("wrote:")
     for path in written:
         print(f"  {path}")
