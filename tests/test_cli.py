@@ -51,3 +51,36 @@ def test_import_prints_labelled_model():
     )
     assert completed.returncode == 0
     assert "['x_m', 'theta_y']" in completed.stdout
+
+
+@pytest.mark.filterwarnings("always::mrff.errors.MRFFWarning")
+def test_warnings_are_one_line_on_stderr(capsys, monkeypatch):
+    import warnings
+
+    import mrff._cli_model as model_command
+    from mrff.errors import IllConditionedWarning
+
+    def warn_and_succeed(arguments):
+        warnings.warn("the lifted B\nhas condition 1e12", IllConditionedWarning, stacklevel=2)
+        return 0
+
+    monkeypatch.setattr(model_command, "run", warn_and_succeed)
+    assert main(["model"]) == 0
+    err = capsys.readouterr().err
+    assert err == "mrff model: warning: the lifted B has condition 1e12 (IllConditionedWarning)\n"
+
+
+def test_sigterm_unwinds_like_an_interrupt(capsys, monkeypatch):
+    import os
+    import signal
+
+    import mrff._cli_model as model_command
+
+    def terminated(arguments):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return 0
+
+    monkeypatch.setattr(model_command, "run", terminated)
+    assert main(["model"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGTERM) is not None

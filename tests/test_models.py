@@ -106,6 +106,7 @@ def test_dominant_nominal_poles_are_poles_of_the_plant(stage):
         ({"C_x1": -1.0}, ParameterError, "C_x1 must be non-negative"),
         ({"K_thetay": 1.0, "L_g2": 0.5}, ParameterError, "gravity"),
         ({"g": np.nan}, NonFiniteError, "g must be finite"),
+        ({"g": -9.8}, ParameterError, "g must be non-negative"),
     ],
 )
 def test_impossible_parameters(changes, error, match):
@@ -116,3 +117,10 @@ def test_impossible_parameters(changes, error, match):
 def test_bad_nominal_kind(stage):
     with pytest.raises(ParameterError, match="kind"):
         stage.siso_nominal("exact")
+
+
+def test_dominant_nominal_of_an_overdamped_stage_is_refused():
+    overdamped = TwoDofStage(C_x1=2000.0, C_thetay=100.0)
+    with pytest.raises(ParameterError, match=r"no resonance.*decoupled"):
+        overdamped.siso_nominal("dominant")
+    assert len(overdamped.siso_nominal("decoupled")) == 2

@@ -558,3 +558,16 @@ def test_cancelling_inputs_warn_with_the_expected_error(stage_plant, reference):
     with warnings.catch_warnings():
         warnings.simplefilter("error", IllConditionedWarning)
         MultirateFeedforward(stage_plant, T_u=T_U, indices=(2, 2)).input(xd, duration=0.04)
+
+
+def test_input_refuses_what_is_not_a_state_trajectory(stage_plant):
+    ff = MultirateFeedforward(stage_plant, T_u=T_U)
+    with pytest.raises(MRFFTypeError, match="state_trajectory must be a StateTrajectory"):
+        ff.input("xd", duration=0.04)
+
+
+def test_horizon_beyond_the_frame_limit_is_refused(stage_plant, reference):
+    ff = MultirateFeedforward(stage_plant, T_u=T_U)
+    xd = state_trajectory(stage_plant, reference)
+    with pytest.raises(FrameError, match=r"frames of T_f.*shorten duration"):
+        ff.input(xd, duration=1e5)

@@ -77,11 +77,17 @@ class TestAsPlant:
             (control.tf([1], [1, 2]), MRFFTypeError, "transfer function"),
             ("plant", MRFFTypeError, "got str"),
             ((A2, B2), MRFFTypeError, "tuple"),
+            ((A2, B2, [[1.0, 0.0], [0.0, 0.0, 1.0]]), MRFFTypeError, "C must be a rectangular"),
         ],
     )
     def test_bad_plants(self, given, error, match):
         with pytest.raises(error, match=match):
             as_plant(given)
+
+    @pytest.mark.parametrize("kind", ["inputs", "outputs", "states"])
+    def test_wrong_name_count_names_the_argument(self, stage_plant, kind):
+        with pytest.raises(DimensionError, match=rf"^{kind}: 1 names given but the plant has"):
+            as_plant(stage_plant, **{kind: ["a"]})
 
     def test_errors_are_value_errors(self):
         with pytest.raises(ValueError):

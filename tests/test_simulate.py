@@ -231,3 +231,10 @@ def test_bad_calls_are_refused(stage_plant, kwargs, error, match):
     signal = kwargs.pop("signal")
     with pytest.raises(error, match=match):
         simulate(stage_plant, signal, **kwargs)
+
+
+def test_tracking_errors_needs_a_reference():
+    signal = FeedforwardSignal.from_array(np.zeros((4, 1)), T_u=0.1)
+    result = simulate((np.array([[-1.0]]), [[1.0]], [[1.0]]), signal)
+    with pytest.raises(MRFFTypeError, match="reference must be an mrff Reference"):
+        tracking_errors(result, None)

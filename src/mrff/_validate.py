@@ -12,14 +12,15 @@ from mrff.errors import DimensionError, MRFFTypeError, NonFiniteError, Parameter
 
 def finite_array(value, name: str, *, ndim: int | None = None) -> np.ndarray:
     """Return ``value`` as a float array, refusing complex, NaN and infinity."""
-    if np.iscomplexobj(value):
-        raise MRFFTypeError(f"{name} must be real, got complex values")
     try:
-        array = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
+        is_complex = bool(np.iscomplexobj(value))
+        array = None if is_complex else np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:  # ragged nested lists, strings, objects
         raise MRFFTypeError(
-            f"{name} must be a real numeric array, got {type(value).__name__}"
+            f"{name} must be a rectangular real numeric array, got {type(value).__name__}"
         ) from exc
+    if is_complex:
+        raise MRFFTypeError(f"{name} must be real, got complex values")
     if ndim is not None and array.ndim != ndim:
         raise DimensionError(f"{name} must be {ndim}-dimensional, got shape {array.shape}")
     if not np.all(np.isfinite(array)):

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import warnings
 from collections.abc import Sequence
 
 from threadpoolctl import threadpool_limits
@@ -58,6 +60,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     arguments = parser.parse_args(argv)
     module = importlib.import_module(arguments._module)
+    command = arguments.command
+
+    def one_line_warning(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        print(f"mrff {command}: warning: {text} ({category.__name__})", file=sys.stderr)
+
+    def terminate(signum, frame):  # SIGTERM unwinds like Ctrl-C: outputs are cleaned up
+        raise KeyboardInterrupt
+
+    previous_handler = signal.signal(signal.SIGTERM, terminate)
+    previous_warning = warnings.showwarning
+    warnings.showwarning = one_line_warning
     try:
         # mrff's matrices are small (n <= a few hundred): a multi-threaded BLAS only adds
         # synchronization, which on a loaded machine makes a 6x6 expm ~100x slower.
@@ -73,6 +87,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"mrff {arguments.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        warnings.showwarning = previous_warning
+        signal.signal(signal.SIGTERM, previous_handler)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -48,6 +48,7 @@ from mrff.signal import FeedforwardSignal, sample_index
 __all__ = [
     "ILL_CONDITIONED_THRESHOLD",
     "INPUT_AMPLIFICATION_THRESHOLD",
+    "MAX_FRAMES",
     "IndexChoice",
     "MultirateFeedforward",
     "admissible_indices",
@@ -59,6 +60,11 @@ __all__ = [
 #: then reach ~0.1 nm, no longer the round-off level perfect tracking is about. Below it
 #: (the stage's (2, 2) is ~5e5 in physical coordinates) the loss is invisible.
 ILL_CONDITIONED_THRESHOLD = 1e10
+
+#: Most frames :meth:`MultirateFeedforward.input` builds in one call (2e7 frames of a
+#: 4-state plant take a few GB); longer horizons are refused with a FrameError instead of
+#: exhausting memory, e.g. a plant with a very slow unstable zero needs hours of preactuation.
+MAX_FRAMES = 20_000_000
 
 #: Largest ratio between the state that the lifted inputs move through B within one frame,
 #: ``max |B| |u[i]|``, and the state trajectory itself, ``max |x_d|``, above which
@@ -634,6 +640,14 @@ class MultirateFeedforward:
             If the state trajectory is in another realization than the design.
         """
         duration = positive_scalar(duration, "duration", unit="s")
+        missing = [
+            name for name in ("plant", "reference", "start") if not hasattr(state_trajectory, name)
+        ]
+        if missing or not callable(state_trajectory):
+            raise MRFFTypeError(
+                "state_trajectory must be a StateTrajectory (mrff.state_trajectory(plant, "
+                f"reference)), got {type(state_trajectory).__name__}"
+            )
         if not same_realization(state_trajectory.plant, self.plant):
             raise RealizationMismatchError(
                 "state_trajectory was built for another realization than this design; build "
@@ -647,6 +661,13 @@ class MultirateFeedforward:
                 "starts at zero"
             )
         first, last = self.frame_range(state_trajectory, duration=duration)
+        if last - first > MAX_FRAMES:
+            raise FrameError(
+                f"the feedforward would have {last - first} frames of T_f = {self.T_f:g} s "
+                f"({-first * self.T_f:g} s of preactuation and duration = {duration:g} s); at "
+                f"most {MAX_FRAMES:.0e}: shorten duration, lengthen T_u, or loosen the state "
+                "trajectory's preactuation_tol"
+            )
         t0 = float(reference.start)
         instants = t0 + np.arange(first, last + 1) * self.T_f
         desired = np.asarray(state_trajectory(instants), dtype=float)

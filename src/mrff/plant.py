@@ -35,12 +35,19 @@ __all__ = [
 ]
 
 
+_SIGNAL_KINDS = {"u": "inputs", "y": "outputs", "x": "states"}
+
+
 def _labels(labels, count: int, prefix: str) -> list[str]:
     if labels is None:
         return [f"{prefix}[{i}]" for i in range(count)]
     labels = [str(label) for label in labels]
     if len(labels) != count:
-        raise DimensionError(f"{len(labels)} {prefix} names given for {count} signals")
+        kind = _SIGNAL_KINDS[prefix]
+        raise DimensionError(
+            f"{kind}: {len(labels)} names given but the plant has {count} {kind}; give one "
+            "name per signal"
+        )
     return labels
 
 
@@ -329,7 +336,7 @@ def _square_zeros(A, B, C, D, rtol: float) -> np.ndarray:
         from mrff._descriptor import svd_core  # the staircase lives with the descriptor split
 
         try:
-            core = svd_core(A, B, C, rtol=1e-10)
+            core = svd_core(A, B, C, rtol=rtol)
         except UnsupportedPlantError as error:
             raise UnsupportedPlantError(
                 "the Rosenbrock pencil is singular: the plant's transfer matrix is not of "
@@ -355,7 +362,9 @@ def invariant_zeros(plant, *, rtol: float = 1e-9) -> np.ndarray:
     """Invariant zeros of a plant: the values ``s`` where the Rosenbrock pencil
     ``[[A - s I, B], [C, D]]`` loses rank.
 
-    Square plants: the finite generalized eigenvalues of the pencil (QZ). Non-square plants
+    Square strictly proper plants: the eigenvalues of the zero dynamics after the pencil's
+    infinite eigenvalues are deflated by an orthogonal staircase (see ``_square_zeros``);
+    other square plants: the finite generalized eigenvalues of the pencil (QZ). Non-square plants
     are squared down twice with random orthonormal projections of the longer side; the
     zeros of the plant are zeros of both squared-down plants, while the zeros a projection
     adds change with it. Candidates common to both are kept when the pencil really drops
@@ -366,8 +375,9 @@ def invariant_zeros(plant, *, rtol: float = 1e-9) -> np.ndarray:
     plant : plant
         Anything :func:`as_plant` accepts.
     rtol : float
-        Relative tolerance: a generalized eigenvalue larger than ``||pencil|| / rtol`` is
-        taken as infinite.
+        Relative tolerance of the rank decisions: a singular value below ``rtol`` times
+        the largest counts as zero in the staircase, and a generalized eigenvalue larger
+        than ``||pencil|| / rtol`` is taken as infinite by QZ.
 
     Returns
     -------

@@ -20,6 +20,7 @@ from mrff._recursion import propagate
 from mrff._validate import finite_array, read_only, times_array
 from mrff.errors import DimensionError, MRFFTypeError, ParameterError
 from mrff.plant import as_plant, plant_matrices, zoh_matrices
+from mrff.reference import Reference
 from mrff.signal import FeedforwardSignal, sample_index
 
 __all__ = ["SimulationResult", "TrackingErrors", "simulate", "tracking_errors"]
@@ -327,6 +328,11 @@ def tracking_errors(
     """
     if not isinstance(result, SimulationResult):
         raise MRFFTypeError(f"result must be a SimulationResult, got {type(result).__name__}")
+    if not isinstance(reference, Reference):
+        raise MRFFTypeError(
+            f"reference must be an mrff Reference (e.g. mrff.point_to_point), got "
+            f"{type(reference).__name__}"
+        )
     p = result.outputs.shape[1]
     if reference.n_outputs != p:
         raise DimensionError(

@@ -5,9 +5,11 @@ piecewise-polynomial reference (:class:`mrff.Reference`). Two methods:
 
 ``"svd"``
     The paper's MIMO method, eqs. (7)-(19), for square plants in any realization. The
-    pencil of eq. (16) is split numerically (ordered QZ and a generalized Sylvester
-    equation) into a polynomial part built from derivatives of ``y_d`` and a dynamic part
-    whose poles are the plant's invariant zeros.
+    pencil of eq. (16) is split numerically, by an orthogonal staircase deflation of its
+    infinite eigenvalues (:func:`mrff._descriptor.svd_core`; every rank decision an SVD —
+    QZ finds an infinite eigenvalue of index k only to eps^(1/k)), into a polynomial part
+    built from derivatives of ``y_d`` and a dynamic part whose poles are the plant's
+    invariant zeros.
 ``"canonical"``
     The paper's SISO method, eqs. (1)-(4), on the controllable canonical form, mapped into
     the user's realization.

@@ -79,7 +79,7 @@ class TwoDofStage:
             value = getattr(self, name)
             if value <= 0.0:
                 raise ParameterError(f"{name} must be positive, got {value}")
-        for name in ("C_x1", "C_thetay"):
+        for name in ("C_x1", "C_thetay", "g"):
             value = getattr(self, name)
             if value < 0.0:
                 raise ParameterError(f"{name} must be non-negative, got {value}")
@@ -197,6 +197,12 @@ class TwoDofStage:
         residues = (c @ right) * left
         upper = poles.imag > 0
         peaks = np.abs(residues[upper]) / np.abs(poles[upper].real)
+        if peaks.size == 0:
+            raise ParameterError(
+                f"kind='dominant': g_{axis + 1}{axis + 1} has no resonance (all its poles are "
+                "real: the stage is overdamped), so there is no dominant pole pair to match; "
+                "use kind='decoupled'"
+            )
         pole = poles[upper][int(np.argmax(peaks))]
         omega = abs(pole)
         zeta = -pole.real / omega
