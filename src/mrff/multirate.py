@@ -71,8 +71,8 @@ MAX_FRAMES = 20_000_000
 #: :meth:`MultirateFeedforward.input` warns. A large ratio means the sub-interval inputs
 #: cancel each other (typical of index choices that leave an input unused): the frame
 #: instants are still met in exact arithmetic, but in floating point the error grows like
-#: ``ratio * eps``, e.g. 1e8 costs 1e-8 of the stroke. Below 1e4 the loss stays under
-#: ~1e-12 of the trajectory.
+#: ``ratio * eps`` to ``100 ratio * eps`` (measured on the stage: (0, 4) has a ratio of
+#: 8e6 and frame errors of 4e-8 of the stroke). Below 1e4 the loss stays under ~1e-12.
 INPUT_AMPLIFICATION_THRESHOLD = 1e4
 
 #: Relative size (times n eps) below which a new Krylov direction, or the smallest singular
@@ -698,9 +698,9 @@ class MultirateFeedforward:
             warnings.warn(
                 f"the feedforward of indices {self.indices} moves the state through B "
                 f"{amplification:.2g} times more than the state trajectory itself (its "
-                f"sub-interval inputs cancel each other): expect frame-instant errors near "
-                f"{expected:.1g} of the trajectory instead of round-off; choose another index "
-                "choice (mrff.admissible_indices)",
+                f"sub-interval inputs cancel each other): expect frame-instant errors of "
+                f"{expected:.0e} to {100 * expected:.0e} of the trajectory instead of round-off; "
+                "choose another index choice (mrff.admissible_indices)",
                 IllConditionedWarning,
                 stacklevel=3,
             )
