@@ -148,6 +148,28 @@ def test_npz_and_mat_plants_with_csv_reference(tmp_path, capsys):
     assert "differ from the plant's outputs ['y[0]', 'y[1]']" in capsys.readouterr().err
 
 
+def test_npz_plant_without_names_and_default_name_knot_table(tmp_path, capsys):
+    # no name arrays: python-control's default names y[0], y[1] must match a knot table
+    # whose headers use them (with and without a unit after a space)
+    plant = TwoDofStage().plant()
+    np.savez(tmp_path / "bare.npz", A=plant.A, B=plant.B, C=plant.C)
+    rows = (EXAMPLES / "reference.csv").read_text().splitlines()
+    data = [row for row in rows if row and not row.startswith(("#", "t "))]
+    header = "t [s],y[0] [m],y[0]:d1,y[0]:d2,y[0]:d3,y[1],y[1]:d1 [rad/s],y[1]:d2,y[1]:d3"
+    knots = tmp_path / "knots.csv"
+    knots.write_text("\n".join([header, *data]) + "\n")
+    code = main(["design", str(tmp_path / "bare.npz"), "--reference", str(knots), "--T-u",
+                 "2e-4", "--out", str(tmp_path / "bare_ff")])  # fmt: skip
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "outputs: y[0], y[1]" in out and "indices (2, 2)" in out
+    assert _relative_frame_error(out) < 1e-12
+    signal = read_feedforward(tmp_path / "bare_ff.npz")
+    reference = read_reference_csv(EXAMPLES / "reference.csv")  # the same knots, own names
+    errors = tracking_errors(simulate(plant, signal), reference)
+    np.testing.assert_array_less(errors.frame / STROKE, 1e-12)
+
+
 def _bad_reference(tmp_path):
     path = tmp_path / "bad.csv"
     path.write_text("t,x_m,theta_y\n0,0,0\n0.01,1e-4\n")

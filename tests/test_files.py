@@ -301,6 +301,40 @@ def test_reference_csv_round_trip(tmp_path):
     np.testing.assert_allclose(second_rows / scale, first_rows / scale, rtol=0, atol=1e-10)
 
 
+def test_reference_csv_round_trip_with_default_control_names(tmp_path):
+    # python-control names outputs y[0], y[1] when a file gives no names: brackets without
+    # a space before them are part of the name, not a unit
+    reference = Reference.stack(
+        [point_to_point(1e-4, 0.01), point_to_point(-2e-5, 0.01)], names=["y[0]", "y[1]"]
+    )
+    path = write_reference_csv(tmp_path / "ref.csv", reference)
+    assert path.read_text().splitlines()[1] == "t,y[0],y[0]:d1,y[0]:d2,y[0]:d3,y[1]," + ",".join(
+        f"y[1]:d{k}" for k in (1, 2, 3)
+    )
+    again = read_reference_csv(path)
+    assert again.names == ("y[0]", "y[1]")
+    t = np.linspace(-0.001, 0.011, 97)
+    for k in range(4):
+        exact = reference(t, derivative=k)
+        scale = np.abs(exact).max(axis=0)
+        np.testing.assert_allclose(again(t, derivative=k) / scale, exact / scale, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("header", "names"),
+    [
+        ("t [s],y[0] [m],y[0]:d1 [m/s],y[1]", ("y[0]", "y[1]")),  # unit after a space
+        ("t,x_m [m],x_m:d1,theta[1]", ("x_m", "theta[1]")),
+        ("t, a ,a:d1  [m/s] ,b", ("a", "b")),  # white space around cells is ignored
+    ],
+)
+def test_reference_header_names_and_units(tmp_path, header, names):
+    path = tmp_path / "r.csv"
+    columns = header.count(",") + 1
+    path.write_text(header + "\n" + ",".join(["0"] * columns) + "\n" + ",".join(["1"] * columns))
+    assert read_reference_csv(path).names == names
+
+
 def test_write_reference_refuses_what_a_knot_table_cannot_hold(tmp_path):
     # a ramp up and a jump down at t = 1: the value itself is discontinuous
     rough = Reference(np.array([0.0, 1.0, 2.0]), np.array([[1.0, 0.0], [0.0, 5.0]]))
@@ -308,6 +342,9 @@ def test_write_reference_refuses_what_a_knot_table_cannot_hold(tmp_path):
         write_reference_csv(tmp_path / "r.csv", rough)
     with pytest.raises(ParameterError, match=r"cannot represent the degree 7 pieces"):
         write_reference_csv(tmp_path / "r.csv", point_to_point(1.0, 1.0), derivatives=2)
+    for bad in ("x m", "x:1"):
+        with pytest.raises(ParameterError, match=rf"output name '{bad}' cannot head a knot"):
+            write_reference_csv(tmp_path / "r.csv", point_to_point(1.0, 1.0, names=[bad]))
     assert not list(tmp_path.iterdir())
 
 

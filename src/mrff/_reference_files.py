@@ -24,7 +24,9 @@ from mrff.reference import Reference
 
 __all__ = ["check_reference_outputs", "read_reference_csv", "write_reference_csv"]
 
-_COLUMN = re.compile(r"^\s*([^\[\]:]+?)\s*(?::\s*d(\d+))?\s*(?:\[([^\]]*)\])?\s*$")
+# name, optional ":dK", optional unit in brackets after white space ("x_m:d1 [m/s]"); brackets
+# without white space belong to the name, so python-control's default names ("y[0]") work
+_COLUMN = re.compile(r"^\s*([^\s:]+)(?::d(\d+))?(?:\s+\[([^\]]*)\])?\s*$")
 
 
 def read_reference_csv(path) -> Reference:
@@ -36,9 +38,10 @@ def read_reference_csv(path) -> Reference:
         A CSV file. Lines starting with ``#`` are comments. The first other line is the
         header: ``t`` and then, for each output, its name followed by its derivative
         columns ``name:d1``, ``name:d2``, ... (consecutive, in order; a unit in brackets
-        may follow any column name, e.g. ``x_m [m]``). Each following row is a knot:
-        the instant (s, strictly increasing) and the value and derivatives of each output
-        there.
+        may follow any column after a space, e.g. ``x_m [m]``; brackets without a space
+        are part of the name, as in python-control's default ``y[0]``). Each following
+        row is a knot: the instant (s, strictly increasing) and the value and derivatives
+        of each output there.
 
     Returns
     -------
@@ -117,11 +120,18 @@ def write_reference_csv(path, reference: Reference, *, derivatives: int | None =
     Raises
     ------
     ParameterError
-        If ``2 r + 1`` is below an output's degree, or a derivative up to ``r`` jumps at a
+        If an output name holds white space or ``:``, ``2 r + 1`` is below an output's
+        degree, or a derivative up to ``r`` jumps at a
         break point: the table could not reproduce the reference exactly.
     """
     path = Path(path)
     check_extension(path, (".csv",), "reference knot table")
+    for name in reference.names:
+        if not re.fullmatch(r"[^\s:]+", name):
+            raise ParameterError(
+                f"output name {name!r} cannot head a knot-table column (no white space or "
+                "':'); rename the reference's outputs, e.g. x_m"
+            )
     coefficients = np.asarray(reference.coefficients)  # (degree + 1, pieces, p)
     used = np.any(coefficients != 0.0, axis=1)  # (degree + 1, p): powers in use, highest first
     degrees = np.where(used.any(axis=0), reference.degree - np.argmax(used, axis=0), 0)
