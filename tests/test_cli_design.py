@@ -19,6 +19,7 @@ from mrff.files import read_feedforward, read_reference_csv
 from mrff.models import TwoDofStage
 from mrff.plant import balanced_realization
 from mrff.reference import point_to_point
+from mrff.signal import FeedforwardSignal
 from mrff.simulate import simulate, tracking_errors
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -71,6 +72,36 @@ def test_written_tables_reproduce_perfect_tracking(stage_run, extension):
         np.testing.assert_array_less(errors.frame / STROKE, 1e-12)
     # between frames the error is not zero: the frame error is not trivially small
     assert np.max(errors.sample) / STROKE > 1e-9
+
+
+def _from_file(table: np.ndarray, times: np.ndarray, after: str) -> np.ndarray:
+    """Simulink From File with "Zero-order hold" interpolation at ``times``: the column of
+    the last table time at or before each instant; after the last time "Hold final value"
+    keeps the last column and "Setting to zero" gives zero."""
+    column = np.searchsorted(table[0], times, side="right") - 1
+    values = table[1:, column].T
+    if after == "zero":
+        values[times >= table[0, -1]] = 0.0
+    return values
+
+
+@pytest.mark.parametrize("after", ["hold", "zero"])
+def test_mat_table_in_from_file_holds_the_final_position(stage_run, after):
+    # play the .mat table as From File would, 20 ms past its end, on the stage
+    _, _, folder = stage_run
+    table = scipy.io.loadmat(folder / "stage_ff.mat")["u_ff"]
+    T_u, extra = 2e-4, 100
+    K = table.shape[1] - 1
+    times = table[0, 0] + np.arange(K + extra) * T_u
+    played = FeedforwardSignal.from_array(_from_file(table, times, after), T_u=T_u, t0=times[0])
+    result = simulate(TwoDofStage().plant(), played)
+    late = result.times > table[0, -1]
+    error = np.abs(result.outputs[late] - STROKE).max(axis=0) / STROKE
+    if after == "hold":  # the held force keeps the stage at the end of the move
+        np.testing.assert_array_less(error, 1e-9)
+    else:  # zero force: the stage springs back (f_x ~ 0.5 N holds the move)
+        assert error[0] > 1e-3
+        assert abs(table[1, -1]) > 0.1
 
 
 def test_all_tables_hold_the_same_numbers(stage_run):

@@ -401,10 +401,26 @@ def test_mat_table_is_simulink_from_file_layout(tmp_path, signal):
     np.testing.assert_array_equal(table[0, :K], signal.times)  # first row: time
     np.testing.assert_array_equal(table[1:, :K], signal.values.T)  # then one row per input
     assert table[0, K] == signal.times[0] + K * signal.T_u  # end of the last hold interval
-    np.testing.assert_array_equal(table[1:, K], 0.0)
+    # the closing column repeats the last held values: "Hold final value" keeps them
+    np.testing.assert_array_equal(table[1:, K], signal.values[-1])
     assert np.all(np.diff(table[0]) > 0.0)
     back = read_feedforward(path, T_u=signal.T_u)
     np.testing.assert_array_equal(back.values, signal.values)
+    np.testing.assert_array_equal(back.times, signal.times)
+
+
+@pytest.mark.parametrize("tail", ["repeated", "zeros"])
+def test_mat_table_reader_drops_only_the_closing_column(tmp_path, tail):
+    # the last two samples are equal: only the closing column may be dropped, not a sample
+    values = np.array([[1.0, -2.0], [3.0, 0.5], [3.0, 0.5]])
+    signal = FeedforwardSignal.from_array(values, T_u=1e-3, t0=-2e-3)
+    path = write_feedforward(tmp_path / "u.mat", signal)
+    if tail == "zeros":  # the closing column (t_K, 0) of tables from earlier mrff versions
+        table = scipy.io.loadmat(path)["u_ff"]
+        table[1:, -1] = 0.0
+        scipy.io.savemat(path, {"u_ff": table})
+    back = read_feedforward(path, T_u=1e-3)
+    np.testing.assert_array_equal(back.values, values)
     np.testing.assert_array_equal(back.times, signal.times)
 
 

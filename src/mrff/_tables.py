@@ -84,13 +84,16 @@ def _table_npz(signal: FeedforwardSignal, units, name: str) -> bytes:
 
 def _table_mat(signal: FeedforwardSignal, units, name: str) -> bytes:
     # Simulink From File array format: row 0 is time, one column per instant. A final
-    # column (t_K, 0) ends the last hold interval, so that with "Zero-order hold"
-    # interpolation values[K-1] is held on [t_{K-1}, t_K) and the input is zero after.
+    # column (t_K, values[K-1]) ends the last hold interval: with "Zero-order hold"
+    # interpolation values[K-1] is held on [t_{K-1}, t_K], and after t_K "Hold final value"
+    # keeps holding it (a held position needs its holding force, e.g. a spring's), while
+    # "Setting to zero" gives zero from t_K on.
     K, m = signal.values.shape
-    table = np.zeros((1 + m, K + 1))
+    table = np.empty((1 + m, K + 1))
     table[0, :K] = signal.times
     table[0, K] = signal.times[0] + K * signal.T_u
     table[1:, :K] = signal.values.T
+    table[1:, K] = signal.values[-1]
     buffer = io.BytesIO()
     # one variable only: From File then has no choice to make
     scipy.io.savemat(buffer, {name: table}, format="5", do_compression=False, oned_as="row")
@@ -220,7 +223,8 @@ def read_feedforward(path, *, T_u: float | None = None) -> FeedforwardSignal:
     FeedforwardSignal
         ``.csv`` and ``.npz`` tables read back exactly, with names and
         ``samples_per_frame``; a ``.mat`` table has ``samples_per_frame = 1`` and default
-        input names.
+        input names, and its last column is dropped when it is the end-of-table column
+        that :func:`write_feedforward` adds (the values of the column before it, or zeros).
 
     Raises
     ------
@@ -264,8 +268,11 @@ def read_feedforward(path, *, T_u: float | None = None) -> FeedforwardSignal:
         if len(matrices) != 1 or matrices[0].ndim != 2 or matrices[0].shape[0] < 2:
             raise fail(path, "expected one (1 + m) x K matrix whose first row is time (From File)")
         table = np.asarray(matrices[0], dtype=float)
-        if table.shape[1] >= 2 and np.all(table[1:, -1] == 0.0):
-            table = table[:, :-1]  # the end-of-table column (t_K, 0)
+        # the end-of-table column (t_K, values[K-1]), or (t_K, 0) as earlier mrff wrote it
+        if table.shape[1] >= 2 and (
+            np.array_equal(table[1:, -1], table[1:, -2]) or np.all(table[1:, -1] == 0.0)
+        ):
+            table = table[:, :-1]
         times, values = table[0], table[1:].T
     times = np.asarray(times, dtype=float).reshape(-1)
     if T_u is None:
