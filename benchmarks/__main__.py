@@ -2,6 +2,9 @@
 
 Options: ``--quick`` (tiny sizes, for the smoke test), ``--output PATH``, ``--only NAME``
 (repeatable), ``--blas-threads N`` (default 1; ``0`` leaves the BLAS library's default).
+Only a full run writes ``benchmarks/RESULTS.md`` by default: ``--only`` writes
+``benchmarks/RESULTS-<names>.md`` (git-ignored) and ``--quick``
+``benchmarks/RESULTS-quick.md``, unless ``--output`` is given.
 """
 
 from __future__ import annotations
@@ -19,9 +22,19 @@ def _arguments(argv):
     parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
     parser.add_argument("--quick", action="store_true", help="tiny sizes (smoke test)")
     parser.add_argument(
-        "--output", type=Path, default=Path(__file__).resolve().parent / "RESULTS.md"
+        "--output",
+        type=Path,
+        help="report file (default: benchmarks/RESULTS.md for a full run; with --only, "
+        "benchmarks/RESULTS-<names>.md, with --quick benchmarks/RESULTS-quick.md, both "
+        "git-ignored, so a partial run never replaces the full results)",
     )
-    parser.add_argument("--only", action="append", choices=TOPICS, help="run only these")
+    parser.add_argument(
+        "--only",
+        action="append",
+        choices=TOPICS,
+        help="run only this topic (repeatable); the report then goes to "
+        "benchmarks/RESULTS-<names>.md unless --output is given",
+    )
     parser.add_argument("--repeats", type=int, default=5, help="best of this many (default 5)")
     parser.add_argument(
         "--blas-threads",
@@ -29,7 +42,20 @@ def _arguments(argv):
         default=1,
         help="BLAS threads for the measurements (default 1; 0 = the library default)",
     )
-    return parser.parse_args(argv)
+    arguments = parser.parse_args(argv)
+    if arguments.output is None:
+        arguments.output = default_output(arguments.only, arguments.quick)
+    return arguments
+
+
+def default_output(only, quick: bool) -> Path:
+    """Where the report goes without ``--output``: RESULTS.md only for a full run."""
+    folder = Path(__file__).resolve().parent
+    if only:
+        return folder / f"RESULTS-{'+'.join(dict.fromkeys(only))}.md"
+    if quick:
+        return folder / "RESULTS-quick.md"
+    return folder / "RESULTS.md"
 
 
 def main(argv=None) -> int:

@@ -4,13 +4,13 @@ stable plants, n = 4..200 states, m = 1..8 inputs (= outputs).
 The design is timed with explicit indices (the most even admissible hold pattern: every
 sigma_l divides N = max sigma_l) and, up to n = DEFAULT_SEARCH_MAX_N, also with the default
 index search of ``admissible_indices`` (which generates only the tuples that satisfy the
-hold rule, shortest frames first, and evaluates at most 2,000 of them).
+hold rule, shortest frames first, and evaluates at most 2,000 of them). Each time is the
+best of its repeats; "design total" is the sum of the two best-of columns beside it.
 """
 
 from __future__ import annotations
 
 import math
-import time
 import warnings
 
 import control
@@ -77,20 +77,13 @@ def _fill(total: int, slots: int, divisors: list[int]) -> list[int] | None:
     return None
 
 
-def _design(plant, reference, indices):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", mrff.MRFFWarning)
-        trajectory = mrff.state_trajectory(plant, reference)
-        design = mrff.MultirateFeedforward(plant, T_u=T_U, indices=indices)
-    return trajectory, design
-
-
 def run(config: Config) -> Section:
     section = Section("Design scaling")
     orders = config.pick([4, 10, 20, 50, 100, 200], [4, 6])
     inputs = config.pick([1, 2, 4, 6, 8], [1, 2])
     rng = np.random.default_rng(2024)
     rows, target_time = [], None
+    target_indices, target_default = None, (None, None)
     for n in orders:
         for m in inputs:
             if m >= n:
@@ -101,31 +94,31 @@ def run(config: Config) -> Section:
             repeats = 1 if n >= 100 and (n, m) != (TARGET_N, TARGET_M) else config.repeats
             repeats = min(repeats, 3) if n >= 50 else repeats
             try:
-                begin = time.perf_counter()
-                trajectory, _ = _design(plant, reference, indices)
-                one = time.perf_counter() - begin
-                st_time, _ = best_of(lambda p=plant, r=reference: _st(p, r), repeats)
+                st_time, trajectory = best_of(lambda p=plant, r=reference: _st(p, r), repeats)
                 ff_time, design = best_of(lambda p=plant, i=indices: _ff(p, i), repeats)
-                total = min(one, st_time + ff_time)
+                total = st_time + ff_time  # the same best-of runs as the two columns
                 cond = f"{design.condition_number:.1e}"
             except MRFFError as exc:
                 rows.append(
                     [str(n), str(m), str(indices), f"failed: {type(exc).__name__}: {str(exc)[:80]}"]
                 )
                 continue
+            default_time, chosen = None, None
             if n <= DEFAULT_SEARCH_MAX_N:
                 try:
-                    search, choices = best_of(
-                        lambda p=plant: _quiet(lambda: mrff.admissible_indices(p, T_u=T_U)),
-                        1 if n >= 50 else min(3, repeats),
+                    # the default design: MultirateFeedforward picks the indices itself
+                    search_time, chosen = best_of(
+                        lambda p=plant: _ff(p, None), 1 if n >= 50 else min(3, repeats)
                     )
-                    default = f"{seconds(st_time + search + ff_time)} -> {choices[0].indices}"
+                    default_time = st_time + search_time
+                    default = f"{seconds(default_time)} -> {chosen.indices}"
                 except MRFFError as exc:
                     default = f"failed: {type(exc).__name__}"
             else:
                 default = "not timed"
             if (n, m) == (TARGET_N, TARGET_M):
-                target_time = total
+                target_time, target_indices = total, indices
+                target_default = (default_time, chosen.indices if default_time else None)
             rows.append(
                 [
                     str(n),
@@ -141,8 +134,11 @@ def run(config: Config) -> Section:
             )
     section.text(
         f"Random stable plants (seeded), T_u = {T_U * 1e6:g} us, a 7th-order point-to-point "
-        "reference on every output. Explicit even indices; the last column is the design "
-        f"with the default admissible-index search instead (n <= {DEFAULT_SEARCH_MAX_N}) and "
+        "reference on every output. Explicit even indices. Each time is the best of its "
+        "repeats (fewer for n >= 50); design total = state_trajectory + MultirateFeedforward "
+        "of those same best-of runs. The last column is the whole design with the default "
+        f"admissible-index search instead (n <= {DEFAULT_SEARCH_MAX_N}): state_trajectory + "
+        "`MultirateFeedforward(plant, T_u=T_u)` without indices (one run for n >= 50), and "
         "the choice it makes."
     )
     section.table(
@@ -159,17 +155,60 @@ def run(config: Config) -> Section:
         ],
         rows,
     )
-    if not config.quick and target_time is not None:
+    if target_time is not None:  # never in a quick run (n <= 6)
         section.targets.append(
             Target(
-                "design n = 100, m = 6 (explicit indices)",
+                f"design n = {TARGET_N}, m = {TARGET_M}",
                 seconds(target_time),
                 f"<= {seconds(TARGET_SECONDS)}",
                 target_time <= TARGET_SECONDS,
-                "explicit indices; the default search is in the table",
+                f"explicit indices {target_indices}",
             )
         )
+        default_time, default_indices = target_default
+        if default_time is not None:
+            section.targets.append(
+                Target(
+                    f"design n = {TARGET_N}, m = {TARGET_M}",
+                    seconds(default_time),
+                    f"<= {seconds(TARGET_SECONDS)}",
+                    default_time <= TARGET_SECONDS,
+                    f"default index search, picks {default_indices}; see Design scaling",
+                )
+            )
+        section.text(_default_search_note(TARGET_N, TARGET_M, default_time, default_indices))
     return section
+
+
+def _default_search_note(n: int, m: int, default_time, default_indices) -> str:
+    """Why the default index search is slower than a design with given indices."""
+    from mrff.multirate import _MAX_CANDIDATES, _candidates
+
+    tuples = list(_candidates(n, m))
+    frames = sorted({max(c) for c in tuples})
+    shortest = sum(1 for c in tuples if max(c) == frames[0])
+    matrix = np.random.default_rng(0).standard_normal((n, n))
+    svd_time, _ = best_of(lambda: np.linalg.svd(matrix, compute_uv=False), 20)
+    measured = (
+        f"takes {seconds(default_time)} and picks {default_indices}"
+        if default_time is not None
+        else "failed"
+    )
+    return (
+        f"**Default index search, n = {n}, m = {m}.** The same design without `indices` "
+        f"{measured} (earlier runs on this machine: 1.8-11 s, depending on the load). It is "
+        "slower because `admissible_indices` evaluates every hold-rule candidate, shortest "
+        f"frame lengths first, up to {_MAX_CANDIDATES:,}: here {len(tuples):,} candidates "
+        f"with N from {frames[0]} to {frames[-1]}. Each needs the rank test of eq. (40) on "
+        f"its Krylov vectors and the 2-norm condition number of its {n} x {n} lifted B by an "
+        f"SVD ({seconds(svd_time)} for one SVD, {seconds(len(tuples) * svd_time)} for all; "
+        "the rank tests cost about as much again). What would reach 1 s: fewer candidates, "
+        f"e.g. only the shortest admissible frame length N = {frames[0]} ({shortest} "
+        "candidates, where the well-conditioned choices are), or a cheaper ranking: a 1-norm "
+        "condition estimate from one LU factorization (LAPACK gecon) for every candidate and "
+        "the SVD only for the best few. Giving `indices`, as the target does, skips the "
+        "search."
+    )
 
 
 def _quiet(function):

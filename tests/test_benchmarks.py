@@ -15,6 +15,12 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture
+def benchmarks_importable(monkeypatch):
+    """``benchmarks`` is a folder of the repository, not an installed package."""
+    monkeypatch.syspath_prepend(str(ROOT))
+
+
 @pytest.mark.slow
 def test_quick_benchmark_run_writes_results(tmp_path):
     output = tmp_path / "RESULTS.md"
@@ -56,3 +62,66 @@ def test_unknown_topic_is_refused():
     )
     assert done.returncode == 2
     assert "invalid choice" in done.stderr
+
+
+@pytest.mark.parametrize(
+    ("argv", "name"),
+    [
+        ([], "RESULTS.md"),
+        (["--only", "design"], "RESULTS-design.md"),
+        (
+            ["--only", "design", "--only", "accuracy", "--only", "design"],
+            "RESULTS-design+accuracy.md",
+        ),
+        (["--quick"], "RESULTS-quick.md"),
+        (["--quick", "--only", "simulation"], "RESULTS-simulation.md"),
+    ],
+)
+@pytest.mark.usefixtures("benchmarks_importable")
+def test_only_a_full_run_writes_results_md_by_default(argv, name):
+    from benchmarks.__main__ import _arguments
+
+    arguments = _arguments(argv)
+    assert arguments.output == ROOT / "benchmarks" / name
+    assert _arguments([*argv, "--output", "x.md"]).output == Path("x.md")
+    ignored = subprocess.run(
+        ["git", "check-ignore", "-q", f"benchmarks/{name}"], cwd=ROOT, check=False
+    )
+    assert (ignored.returncode == 0) == (name != "RESULTS.md")
+
+
+def _cells(row: str) -> list[str]:
+    return [cell.strip() for cell in row.strip().strip("|").split("|")]
+
+
+def _seconds(text: str) -> float:
+    value, unit = text.split()
+    return float(value) * {"us": 1e-6, "ms": 1e-3, "s": 1.0}[unit]
+
+
+@pytest.mark.usefixtures("benchmarks_importable")
+def test_design_table_total_is_the_sum_and_targets_are_labelled(monkeypatch):
+    # the n = 100, m = 6 target made small: n = 6, m = 2, on the quick sizes
+    import benchmarks.design as design
+    from benchmarks._common import Config
+
+    monkeypatch.setattr(design, "TARGET_N", 6)
+    monkeypatch.setattr(design, "TARGET_M", 2)
+    section = design.run(Config(quick=True, repeats=1))
+    rows = [_cells(line) for line in section.lines if line.startswith("| ") and "---" not in line]
+    header, body = rows[0], rows[1:]
+    st, ff, total = (
+        header.index(name) for name in ("state_trajectory", "MultirateFeedforward", "design total")
+    )
+    for row in body:
+        # the shown (rounded) columns add up to the total within their rounding
+        assert _seconds(row[total]) == pytest.approx(
+            _seconds(row[st]) + _seconds(row[ff]), rel=0.01, abs=2e-4
+        )
+    explicit, default = section.targets
+    assert explicit.name == default.name == "design n = 6, m = 2"
+    assert explicit.note == "explicit indices (3, 3)"
+    assert default.note.startswith("default index search, picks (")
+    assert "explicit indices" not in explicit.name and explicit.note.count("explicit") == 1
+    note = next(line for line in section.lines if line.startswith("**Default index search"))
+    assert "candidates with N from 3 to" in note and "What would reach 1 s" in note
