@@ -172,7 +172,7 @@ BAD_PLANT_FILES = [
     ("p.toml", _PLANT.replace("B = [[0], [1]]", "B = [[0], [1], [2]]"), r"B has shape \(3, 1\)"),
     ("p.toml", _PLANT + 'input = ["u"]\n', r"unknown key\(s\) input in \[plant\]"),
     ("p.toml", _PLANT + "[plot]\n", r"unknown key\(s\) plot in the top level"),
-    ("p.toml", _PLANT + 'inputs = ["u", "v"]\n', r"2 u names given for 1 signals"),
+    ("p.toml", _PLANT + 'inputs = ["u", "v"]\n', r"inputs: 2 names given but the plant has 1 in"),
     ("p.toml", _PLANT + "inputs = [1]\n", r"inputs must be a list of strings"),
     ("p.toml", _PLANT + 'states = ["q", "q"]\n', r"states has repeated names"),
     ("p.toml", _PLANT + 'output_units = ["m", "m"]\n', r"output_units has 2 entries for 1"),
