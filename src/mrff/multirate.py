@@ -82,8 +82,8 @@ INPUT_AMPLIFICATION_THRESHOLD = 1e4
 #: costs digits.
 _INDEPENDENCE_FACTOR = 100.0
 
-#: Candidate index tuples admissible_indices evaluates at most (whole frame lengths N,
-#: shortest first, are added while they fit; see ``_candidates``).
+#: Candidate index tuples admissible_indices evaluates for small plants (whole frame
+#: lengths N, shortest first, are added while they fit; see ``_candidate_budget``).
 _MAX_CANDIDATES = 2_000
 
 
@@ -255,21 +255,25 @@ def _hold_rule_compositions(n: int, m: int, frame: int):
     yield from extend((), n, m)
 
 
-def _candidates(n: int, m: int):
-    """Index choices that satisfy eq. (41) and the hold rule, shortest frames first.
+def _frame_batches(n: int, m: int):
+    """Index choices that satisfy eq. (41) and the hold rule, one batch per frame length
+    ``N``, shortest frames first.
 
     Choices breaking the hold rule cannot be built, so they are never generated: this keeps
     the enumeration small (for the stage, 5 of 5; for n = 12, m = 6, a few hundred instead of
-    the 6188 compositions). When even these exceed :data:`_MAX_CANDIDATES`, only the shortest
-    frame lengths ``N`` are kept, which is where well-conditioned choices are.
+    the 6188 compositions).
     """
-    count = 0
     for frame in range(-(-n // m), n + 1):
         batch = list(_hold_rule_compositions(n, m, frame))
-        if count and count + len(batch) > _MAX_CANDIDATES:
-            return
-        count += len(batch)
-        yield from batch
+        if batch:
+            yield batch
+
+
+def _candidate_budget(n: int) -> int:
+    """How many candidates :func:`admissible_indices` evaluates before it stops adding frame
+    lengths: :data:`_MAX_CANDIDATES` for small plants, fewer for large ones, since each
+    costs an SVD of the ``n x n`` lifted B (at n = 100 the full hold-rule set takes ~2 s)."""
+    return max(64, int(_MAX_CANDIDATES * min(1.0, (12.0 / n) ** 3)))
 
 
 def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
@@ -310,8 +314,10 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
 
     Notes
     -----
-    Only tuples that satisfy the hold rule are generated, shortest frames ``N`` first; for
-    large plants (more than 2000 such tuples) only the shortest frame lengths are searched.
+    Only tuples that satisfy the hold rule are generated, shortest frames ``N`` first. For
+    large plants not every frame length is searched: frame lengths are added while the
+    candidates fit a budget (2000 up to n = 12, shrinking like ``n^-3`` beyond, at least
+    64), and beyond it only while no choice using every input has been found.
 
     For the paper's stage (``TwoDofStage().plant()``, ``T_u = 200 us``) the condition
     numbers are about 2.7e8 (4, 0), 5.9e8 (3, 1), 5.4e5 (2, 2), 5.7e7 (1, 3) and 1.2e10
@@ -326,13 +332,21 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
     lifter = _Lifter(A, B, T_u)
     krylov = _krylov(A, B)
     choices = []
-    for indices in _candidates(n, m):
-        lengths = _hold_lengths(indices)
-        if not _independent(krylov, indices):
-            continue
-        condition_number = _condition(lifter.lifted_B(indices, lengths))
-        if _invertible(condition_number, n):
-            choices.append(IndexChoice(indices, condition_number, max(indices)))
+    budget, evaluated = _candidate_budget(n), 0
+    for batch in _frame_batches(n, m):
+        uses_every_input = any(0 not in choice.indices for choice in choices)
+        if evaluated and evaluated + len(batch) > budget and uses_every_input:
+            break  # over budget, and a choice that uses every input exists already
+        if evaluated > 8 * budget:
+            break
+        evaluated += len(batch)
+        for indices in batch:
+            lengths = _hold_lengths(indices)
+            if not _independent(krylov, indices):
+                continue
+            condition_number = _condition(lifter.lifted_B(indices, lengths))
+            if _invertible(condition_number, n):
+                choices.append(IndexChoice(indices, condition_number, max(indices)))
     # choices that use every input first: an unused input leaves the others to move the
     # state alone, and their sub-interval inputs then cancel each other
     # (INPUT_AMPLIFICATION_THRESHOLD) with orders of magnitude more intersample motion
