@@ -181,12 +181,13 @@ def run(config: Config) -> Section:
 
 
 def _default_search_note(n: int, m: int, default_time, default_indices) -> str:
-    """Why the default index search is slower than a design with given indices."""
-    from mrff.multirate import _MAX_CANDIDATES, _candidates
+    """How the default index search spends its time (see ``admissible_indices``)."""
+    from mrff.multirate import _candidate_budget, _frame_batches
 
-    tuples = list(_candidates(n, m))
-    frames = sorted({max(c) for c in tuples})
-    shortest = sum(1 for c in tuples if max(c) == frames[0])
+    budget = _candidate_budget(n)
+    batches = list(_frame_batches(n, m))
+    frames = [max(batch[0]) for batch in batches]
+    sizes = [len(batch) for batch in batches]
     matrix = np.random.default_rng(0).standard_normal((n, n))
     svd_time, _ = best_of(lambda: np.linalg.svd(matrix, compute_uv=False), 20)
     measured = (
@@ -196,18 +197,14 @@ def _default_search_note(n: int, m: int, default_time, default_indices) -> str:
     )
     return (
         f"**Default index search, n = {n}, m = {m}.** The same design without `indices` "
-        f"{measured} (earlier runs on this machine: 1.8-11 s, depending on the load). It is "
-        "slower because `admissible_indices` evaluates every hold-rule candidate, shortest "
-        f"frame lengths first, up to {_MAX_CANDIDATES:,}: here {len(tuples):,} candidates "
-        f"with N from {frames[0]} to {frames[-1]}. Each needs the rank test of eq. (40) on "
-        f"its Krylov vectors and the 2-norm condition number of its {n} x {n} lifted B by an "
-        f"SVD ({seconds(svd_time)} for one SVD, {seconds(len(tuples) * svd_time)} for all; "
-        "the rank tests cost about as much again). What would reach 1 s: fewer candidates, "
-        f"e.g. only the shortest admissible frame length N = {frames[0]} ({shortest} "
-        "candidates, where the well-conditioned choices are), or a cheaper ranking: a 1-norm "
-        "condition estimate from one LU factorization (LAPACK gecon) for every candidate and "
-        "the SVD only for the best few. Giving `indices`, as the target does, skips the "
-        "search."
+        f"{measured}. `admissible_indices` generates only the tuples that satisfy the hold "
+        f"rule, one batch per frame length N (here {sum(sizes):,} candidates with N from "
+        f"{frames[0]} to {frames[-1]}; the shortest, N = {frames[0]}, has {sizes[0]}), and "
+        f"evaluates batches, shortest first, while they fit its budget of {budget} candidates "
+        f"for this n (2000 up to n = 12, shrinking like n^-3), then only while no choice using "
+        f"every input has been found. Each candidate costs the rank test of eq. (40) and an "
+        f"SVD of its {n} x {n} lifted B ({seconds(svd_time)} for one SVD). Giving `indices` "
+        "skips the search."
     )
 
 

@@ -124,4 +124,4 @@ def test_design_table_total_is_the_sum_and_targets_are_labelled(monkeypatch):
     assert default.note.startswith("default index search, picks (")
     assert "explicit indices" not in explicit.name and explicit.note.count("explicit") == 1
     note = next(line for line in section.lines if line.startswith("**Default index search"))
-    assert "candidates with N from 3 to" in note and "What would reach 1 s" in note
+    assert "candidates with N from 3 to" in note and "budget of" in note
