@@ -10,6 +10,8 @@ feedback acts on what the method did not model.
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from numbers import Integral
 
@@ -31,6 +33,37 @@ METHODS = ("proposed", "conventional_1", "conventional_2")
 
 
 @dataclass(frozen=True)
+class ExperimentConditions:
+    """The set-up shared by :func:`mrff.experiment.run_experiment` and
+    :func:`mrff.experiment.monte_carlo` (their keyword arguments of the same names).
+
+    ``stage=None`` becomes the paper's Table I stage (:class:`TwoDofStage`).
+    """
+
+    stage: TwoDofStage | None
+    T_u: float
+    indices: Sequence[int] | None
+    stroke: Sequence[float]
+    move_time: float
+    duration: float
+    pole_hz: float
+    filter_ratio: float
+    nominal_kind: str
+    feedback_reference: str
+    computation_delay: int
+
+    def __post_init__(self):
+        if self.stage is None:
+            object.__setattr__(self, "stage", TwoDofStage())
+
+    @classmethod
+    def from_arguments(cls, arguments: Mapping) -> ExperimentConditions:
+        """The conditions among a function's ``arguments`` (its ``locals()``); the rest is
+        left out."""
+        return cls(**{item.name: arguments[item.name] for item in dataclasses.fields(cls)})
+
+
+@dataclass(frozen=True)
 class _Designs:
     """Feedforward and feedback reference of each method, and the PID (plant independent)."""
 
@@ -41,19 +74,16 @@ class _Designs:
     conditions: dict
 
 
-def _designs(
-    stage: TwoDofStage,
-    *,
-    T_u: float,
-    indices,
-    stroke,
-    move_time: float,
-    duration: float,
-    pole_hz: float,
-    filter_ratio: float,
-    nominal_kind: str,
-    feedback_reference: str,
-) -> _Designs:
+def _designs(conditions: ExperimentConditions, *, intersample: int) -> _Designs:
+    """Check the options and design the three feedforwards and the PID."""
+    T_u, move_time, duration = _check_options(
+        T_u=conditions.T_u,
+        move_time=conditions.move_time,
+        duration=conditions.duration,
+        intersample=intersample,
+    )
+    stage, indices, stroke = conditions.stage, conditions.indices, conditions.stroke
+    nominal_kind, feedback_reference = conditions.nominal_kind, conditions.feedback_reference
     nominal_plant = stage.plant()
     # the paper designs the proposed method on the balanced realization of G_4
     design_plant = balanced_realization(nominal_plant).plant
@@ -84,7 +114,9 @@ def _designs(
         raise ParameterError(
             f"feedback_reference must be 'nominal' or 'desired', got {feedback_reference!r}"
         )
-    controller = design_pid(axis_models, T_u=T_u, pole_hz=pole_hz, filter_ratio=filter_ratio)
+    controller = design_pid(
+        axis_models, T_u=T_u, pole_hz=conditions.pole_hz, filter_ratio=conditions.filter_ratio
+    )
     conditions = {
         "T_u": T_u,
         "T_f": proposed.T_f,
@@ -98,6 +130,7 @@ def _designs(
         "g": stage.g,
         "feedback_reference": feedback_reference,
         "samples": signal_proposed.n_samples,
+        "computation_delay": int(conditions.computation_delay),
     }
     return _Designs(reference, signals, references, controller, conditions)
 

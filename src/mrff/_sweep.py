@@ -20,7 +20,7 @@ from numbers import Integral
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from mrff._experiment_designs import METHODS, _check_options, _designs
+from mrff._experiment_designs import METHODS, ExperimentConditions, _designs
 from mrff._perturbation import Perturbation
 from mrff._validate import finite_scalar, read_only
 from mrff.errors import MRFFTypeError, ParameterError
@@ -255,6 +255,7 @@ def monte_carlo(
         For ``samples < 1``, ``jobs < 1``, a spread outside ``(0, 1)`` or an unknown
         parameter name.
     """
+    conditions = ExperimentConditions.from_arguments(locals())
     for name, value in (("samples", samples), ("jobs", jobs), ("seed", seed)):
         if isinstance(value, bool) or not isinstance(value, Integral):
             raise MRFFTypeError(f"{name} must be an integer, got {type(value).__name__}")
@@ -265,30 +266,13 @@ def monte_carlo(
     spread = finite_scalar(spread, "spread")
     if not 0.0 < spread < 1.0:
         raise ParameterError(f"spread must be in (0, 1) (a relative error), got {spread}")
-    stage = TwoDofStage() if stage is None else stage
+    stage = conditions.stage
     base = Perturbation() if base is None else base
     if not isinstance(base, Perturbation):
         raise MRFFTypeError(f"base must be a Perturbation, got {type(base).__name__}")
     parameters = tuple(str(name) for name in parameters)
     Perturbation(parameter_scale={name: 1.0 for name in parameters}).true_model(stage)
-    T_u, move_time, duration = _check_options(
-        T_u=T_u,
-        move_time=move_time,
-        duration=duration,
-        intersample=0,
-    )
-    designs = _designs(
-        stage,
-        T_u=T_u,
-        indices=indices,
-        stroke=stroke,
-        move_time=move_time,
-        duration=duration,
-        pole_hz=pole_hz,
-        filter_ratio=filter_ratio,
-        nominal_kind=nominal_kind,
-        feedback_reference=feedback_reference,
-    )
+    designs = _designs(conditions, intersample=0)
     sequence = np.random.SeedSequence(seed)
     factor_sequence, noise_sequence = sequence.spawn(2)
     scales = np.random.default_rng(factor_sequence).uniform(
@@ -339,7 +323,6 @@ def monte_carlo(
                 _store(future.result())
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
-    conditions = dict(designs.conditions, computation_delay=int(computation_delay))
     return SweepResult(
         seed=int(seed),
         spread=spread,
@@ -350,5 +333,5 @@ def monte_carlo(
         spectral_radius=read_only(radius),
         output_names=tuple(designs.reference.names),
         base=base,
-        conditions=conditions,
+        conditions=designs.conditions,
     )

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from mrff._atomic import write_all
-from mrff._experiment_designs import METHODS, _check_options, _designs
+from mrff._experiment_designs import METHODS, ExperimentConditions, _designs
 from mrff._perturbation import (
     DEFAULT_EXPERIMENT_PERTURBATION,
     Perturbation,
@@ -181,31 +181,14 @@ def run_experiment(
     -------
     ExperimentResult
     """
+    conditions = ExperimentConditions.from_arguments(locals())
     perturbation = DEFAULT_EXPERIMENT_PERTURBATION if perturbation is None else perturbation
     if not isinstance(perturbation, Perturbation):
         raise MRFFTypeError(
             f"perturbation must be a Perturbation, got {type(perturbation).__name__}"
         )
-    stage = TwoDofStage() if stage is None else stage
-    T_u, move_time, duration = _check_options(
-        T_u=T_u,
-        move_time=move_time,
-        duration=duration,
-        intersample=intersample,
-    )
-    designs = _designs(
-        stage,
-        T_u=T_u,
-        indices=indices,
-        stroke=stroke,
-        move_time=move_time,
-        duration=duration,
-        pole_hz=pole_hz,
-        filter_ratio=filter_ratio,
-        nominal_kind=nominal_kind,
-        feedback_reference=feedback_reference,
-    )
-    true_plant = perturbation.true_plant(stage)
+    designs = _designs(conditions, intersample=intersample)
+    true_plant = perturbation.true_plant(conditions.stage)
     noise = perturbation.noise_for(true_plant.noutputs)
     loops = {}
     alone = {}
@@ -224,12 +207,11 @@ def run_experiment(
         )
         loops[method] = dataclasses.replace(result, reference_kind=feedback_reference)
         alone[method] = simulate(true_plant, signal, intersample=intersample)
-    conditions = dict(designs.conditions, computation_delay=int(computation_delay))
     F = closed_loop_matrices(true_plant, designs.controller, computation_delay=computation_delay)[0]
     return ExperimentResult(
         perturbation=perturbation,
         controller=designs.controller,
-        conditions=conditions,
+        conditions=designs.conditions,
         reference=designs.reference,
         closed_loop=loops,
         feedforward_only=alone,
