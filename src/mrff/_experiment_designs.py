@@ -1,11 +1,7 @@
 """The three feedforward designs of the feedback experiment, shared by one run and the sweep.
 
-Feedback reference: each method's *nominal output*, the output of its own design model
-driven by its own feedforward (see :mod:`mrff.feedback`). The proposed method's design model
-is G_4, in balanced coordinates as in the paper. The conventional methods' design model is
-G_2 per axis, driven by the SISO multirate signal (for method 2, the signal before the
-precompensator). Every method's nominal output equals ``y_d`` at frame instants, so the
-feedback acts on what the method did not model.
+What each method's feedback compares the measurement with (its *nominal output*, or
+``y_d``) is described in :mod:`mrff.experiment`.
 """
 
 from __future__ import annotations
