@@ -107,6 +107,19 @@ def _table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _peak_inputs(inputs, runs, *, digits: int) -> str:
+    """The "Peak inputs" paragraph: a table of max ``|u|`` per run and input.
+
+    ``runs`` have ``label`` and ``peak_inputs`` (input name to value); ``digits`` are the
+    significant digits of the values.
+    """
+    table = _table(
+        ["method", *[f"{n} [{UNITS.get(n, '')}]" for n in inputs]],
+        [[run.label, *[f"{run.peak_inputs[n]:.{digits}g}" for n in inputs]] for run in runs],
+    )
+    return "\n**Peak inputs** (max |u|):\n\n" + table
+
+
 def _per_output(values, names) -> str:
     """``"1.2e-06 m, 3.4e-06 rad"``: one value per output with its unit."""
     return ", ".join(

@@ -12,6 +12,7 @@ from mrff._report_base import (
     SectionContext,
     SectionOutput,
     _e,
+    _peak_inputs,
     _per_output,
     _percent,
     _strokes,
@@ -120,17 +121,7 @@ def _case_study(context: SectionContext) -> SectionOutput:
             )
     parts.append("\n### Maximum tracking errors\n\nMax |y_d − y| in SI units.\n\n")
     parts.append(_table(header, rows))
-    inputs = study.plant.input_labels
-    parts.append("\n**Peak inputs** (max |u|):\n\n")
-    parts.append(
-        _table(
-            ["method", *[f"{n} [{_UNITS.get(n, '')}]" for n in inputs]],
-            [
-                [run.label, *[f"{run.peak_inputs[n]:.4g}" for n in inputs]]
-                for run in study.methods.values()
-            ],
-        )
-    )
+    parts.append(_peak_inputs(study.plant.input_labels, study.methods.values(), digits=4))
     parts.append("\n### What the results show\n\n")
     parts.append(_case_study_findings(study))
     results = {

@@ -2,7 +2,16 @@
 
 from __future__ import annotations
 
-from mrff._report_base import ROUND_OFF, UNITS, Section, SectionContext, SectionOutput, _e, _table
+from mrff._report_base import (
+    ROUND_OFF,
+    UNITS,
+    Section,
+    SectionContext,
+    SectionOutput,
+    _e,
+    _peak_inputs,
+    _table,
+)
 
 __all__ = ["SIX_DOF_SECTION"]
 
@@ -81,17 +90,7 @@ def _write(context: SectionContext) -> SectionOutput:
             )
     parts.append("\n**Maximum tracking errors** (max |y_d − y|, SI units):\n\n")
     parts.append(_table(header, rows))
-    inputs = study.plant.input_labels
-    parts.append("\n**Peak inputs** (max |u|):\n\n")
-    parts.append(
-        _table(
-            ["method", *[f"{n} [{UNITS.get(n, '')}]" for n in inputs]],
-            [
-                [run.label, *[f"{run.peak_inputs[n]:.3g}" for n in inputs]]
-                for run in (proposed, decoupled)
-            ],
-        )
-    )
+    parts.append(_peak_inputs(study.plant.input_labels, (proposed, decoupled), digits=3))
     context.progress("6-DOF: drawing the figure")
     parts.append("\n")
     parts.append(
