@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import mrff.reproduce as reproduce_module
+from _cli_errors import assert_reproduce_usage_error
 from mrff.cli import main
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.plant import zoh_matrices
@@ -271,15 +272,7 @@ def test_sections_must_not_overwrite_each_other(tmp_path, cached_study):
     ],
 )
 def test_bad_options_exit_2_with_one_line(tmp_path, argv, message, capsys):
-    out = tmp_path / "out"
-    with pytest.raises(SystemExit) as raised:
-        raise SystemExit(main(["reproduce", "--out", str(out), *argv]))
-    assert raised.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    error_lines = [line for line in err if "error" in line]
-    assert len(error_lines) == 1 and message in error_lines[0]
-    assert "Traceback" not in "\n".join(err)
-    assert not out.exists()
+    assert_reproduce_usage_error(tmp_path, argv, message, capsys)
 
 
 def test_out_that_is_a_file_or_a_foreign_folder_is_refused(tmp_path, capsys):

@@ -13,6 +13,7 @@ import scipy.signal
 import mrff._report as report_module
 import mrff._six_dof_study as six_dof_module
 import mrff._unstable_zeros_study as unstable_module
+from _cli_errors import assert_reproduce_usage_error
 from mrff._output_folder import jsonable
 from mrff.cli import main
 from mrff.errors import MRFFTypeError, ParameterError
@@ -209,14 +210,7 @@ def test_report_has_the_new_sections_and_figures(run):
     ],
 )
 def test_bad_options_exit_2_with_one_line(tmp_path, argv, message, capsys):
-    out = tmp_path / "out"
-    with pytest.raises(SystemExit) as raised:
-        raise SystemExit(main(["reproduce", "--out", str(out), *argv]))
-    assert raised.value.code == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    error_lines = [line for line in err if "error" in line]
-    assert len(error_lines) == 1 and message in error_lines[0], err
-    assert not out.exists()
+    assert_reproduce_usage_error(tmp_path, argv, message, capsys)
 
 
 @pytest.mark.parametrize(
