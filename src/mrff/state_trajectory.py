@@ -503,8 +503,8 @@ class StateTrajectory:
         self.orders = read_only(core.orders)
         self._core = core
         self._A = A
-        U, singular_values, Vt = np.linalg.svd(B, full_matrices=False)
-        self._B_pinv = (Vt.T / singular_values[None, :]) @ U.T
+        # B = U diag(s) V^T (eq. 7): u_d is solved through these factors, no inverse formed
+        self._B_factors = np.linalg.svd(B, full_matrices=False)
         zeros = np.linalg.eigvals(core.J) if core.J.size else np.zeros(0, dtype=complex)
         self.zeros = read_only(zeros[np.lexsort((zeros.imag, zeros.real))])
         scale = max(np.linalg.norm(A, 1), 1e-300)
@@ -755,7 +755,8 @@ class StateTrajectory:
         in the plant's input units; ``x_d' - A x_d`` lies in the range of ``B`` exactly."""
         t = times_array(t)
         residual = self(t, derivative=1) - self(t) @ self._A.T
-        return residual @ self._B_pinv.T
+        U, singular_values, Vt = self._B_factors
+        return ((residual @ U) / singular_values[None, :]) @ Vt
 
     def __repr__(self) -> str:
         return (
