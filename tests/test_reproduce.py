@@ -333,3 +333,18 @@ def test_readme_reproduction_table_matches_results(run):
                 assert 0.1 * q <= m <= 10 * q and m <= 1e-12 * 1e-4
         else:
             np.testing.assert_allclose(quoted, measured, rtol=0.06)
+
+
+@pytest.mark.slow
+def test_readme_claims_on_method_2_match_results(run):
+    """The README's prose figures: Tustin alone leaves ~4e-10 m, and the ZOH zeros."""
+    results = json.loads((run["out"] / "results.json").read_text())
+    tustin = next(
+        row
+        for row in results["error_breakdown"]
+        if (row["method"], row["variant"]) == ("conventional_2", "tustin_only")
+    )
+    assert round(tustin["errors"]["x_m"]["frame"], 10) == pytest.approx(4e-10)
+    zeros = sorted(zero["real"] for zero in results["discretization_zeros"]["plant"])
+    assert [round(z, 4) for z in zeros] == [-0.9991, -0.997]
+    assert all(zero["abs"] < 1 for zero in results["discretization_zeros"]["plant"])
