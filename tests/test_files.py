@@ -15,7 +15,7 @@ import scipy.io
 import mrff._atomic as atomic
 import mrff._tables as tables
 from _write_faults import fail_replace_at
-from mrff.errors import FileFormatError, ParameterError
+from mrff.errors import FileFormatError, MRFFTypeError, ParameterError
 from mrff.files import (
     read_design_file,
     read_feedforward,
@@ -577,7 +577,7 @@ BAD_WRITES = [
     ({"path": "u.xlsx"}, FileFormatError, r"unknown extension '\.xlsx'.*\.csv, \.npz, \.mat"),
     ({"input_units": ["N"]}, ParameterError, r"input_units has 1 entries for a signal with 3"),
     ({"name": "u-ff"}, ParameterError, r"name must be a C/MATLAB identifier"),
-    ({"signal": np.zeros((3, 2))}, ParameterError, r"signal must be a FeedforwardSignal"),
+    ({"signal": np.zeros((3, 2))}, MRFFTypeError, r"signal must be a FeedforwardSignal"),
 ]
 
 
@@ -599,7 +599,7 @@ BAD_TABLES = [
     ("u.h", "#define U_FF_K 1\n", r"unknown extension '\.h'.*to read"),
     ("u.csv", "t [s],f\n0,1\n", r"one row only: give T_u"),
     ("u.csv", "t [s]\n0\n1\n", r"needs a time column, at least one input column"),
-    ("u.csv", "# T_u = fast\nt,f\n0,1\n1,2\n", r"bad '# key = value' comment"),
+    ("u.csv", "# T_u = fast\nt,f\n0,1\n1,2\n", r"bad '# T_u = fast' comment: expected a number"),
     ("u.csv", "t,f\n0,1\n1,2\n3,4\n", r"must be the uniform grid"),
 ]
 

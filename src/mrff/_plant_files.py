@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -16,15 +15,18 @@ import numpy as np
 
 from mrff._file_readers import (
     MATRIX_KEYS,
+    as_path,
     brief,
     check_extension,
     fail,
+    known_keys,
     name_list,
+    read_bytes,
     read_mat,
     read_npz,
 )
 from mrff._reference_files import check_reference_outputs, read_reference_csv
-from mrff.errors import MRFFError
+from mrff.errors import MRFFError, MRFFTypeError
 from mrff.plant import as_plant
 from mrff.reference import Reference, point_to_point
 
@@ -37,6 +39,10 @@ _PLANT_KEYS = (*MATRIX_KEYS, *_NAME_KEYS, "name")
 _REFERENCE_KEYS = ("stroke", "duration", "order", "t0", "file")
 _DESIGN_KEYS = ("T_u", "indices", "duration")
 _TOP_KEYS = ("plant", "reference", "design", "title", "description")
+# point_to_point's monomial basis loses accuracy as the order grows: at order 21 a unit
+# move is already off by ~1e-8, beyond the 1e-9 the design verifies to (orders 25, 31:
+# 5e-7, 2e-4). Higher orders in a file are refused before anything is allocated.
+MAX_REFERENCE_ORDER = 21
 
 
 @dataclass(frozen=True)
@@ -91,10 +97,13 @@ def read_plant(path) -> control.StateSpace:
     Raises
     ------
     FileFormatError
-        For an unknown extension, a file that cannot be parsed, a missing matrix, a
-        non-numeric entry, shapes that do not fit or names of the wrong count.
-    FileNotFoundError
-        If the file does not exist.
+        For an unknown extension, a file that cannot be read (a directory, no permission,
+        empty, not UTF-8) or parsed, unknown keys, a missing matrix, a non-numeric,
+        boolean, complex or non-finite entry, a ragged matrix, shapes that do not fit or
+        names of the wrong count. :class:`~mrff.errors.MissingFileError` (also a
+        ``FileNotFoundError``) if the file does not exist.
+    MRFFTypeError, ParameterError
+        If ``path`` is not a file name.
     """
     return read_design_file(path).plant
 
@@ -122,18 +131,21 @@ def read_design_file(path) -> DesignFile:
         As :func:`read_plant`, and for unknown keys, bad values in ``[reference]`` or
         ``[design]``, or a reference whose output count or names differ from the plant's.
     """
-    path = Path(path)
+    path = as_path(path)
     suffix = check_extension(path, PLANT_EXTENSIONS, "plant file")
-    if not path.is_file():
-        raise FileNotFoundError(2, "No such file", str(path))
     if suffix == ".toml":
         return _read_toml(path)
-    entries = read_npz(path) if suffix == ".npz" else read_mat(path)
-    plant, units = _plant_from_entries(path, entries, "file")
+    if suffix == ".npz":
+        entries = read_npz(path, "plant")
+    else:
+        entries = read_mat(path, "plant")
+    # unknown keys are refused as in TOML, so a misspelt "input" is not ignored
+    known_keys(path, entries, _PLANT_KEYS, "the file")
+    plant, units = _plant_from_entries(path, entries, "file", strip_names=suffix == ".mat")
     return DesignFile(path=path, plant=plant, **units)
 
 
-def _plant_from_entries(path: Path, entries: dict, where: str):
+def _plant_from_entries(path: Path, entries: dict, where: str, *, strip_names: bool = False):
     """Build the plant from raw entries (matrices as nested lists or arrays, names)."""
     missing = [key for key in ("A", "B", "C") if key not in entries]
     if missing:
@@ -143,10 +155,14 @@ def _plant_from_entries(path: Path, entries: dict, where: str):
             "B (n x m) and C (p x n), and optionally D (p x m)",
         )
     matrices = [_matrix(path, key, entries[key]) for key in MATRIX_KEYS if key in entries]
-    names = {key: name_list(path, key, entries[key]) for key in _NAME_KEYS if key in entries}
+    names = {
+        key: name_list(path, key, entries[key], strip=strip_names)
+        for key in _NAME_KEYS
+        if key in entries
+    }
     name = entries.get("name")
     if name is not None and not isinstance(name, str):
-        name = name_list(path, "name", name)
+        name = name_list(path, "name", name, strip=strip_names)
         name = name[0] if len(name) == 1 else None
     try:
         plant = as_plant(
@@ -156,7 +172,7 @@ def _plant_from_entries(path: Path, entries: dict, where: str):
             states=names.get("states"),
             name=name or path.stem,
         )
-    except MRFFError as error:
+    except (MRFFError, MRFFTypeError) as error:
         raise fail(path, f"{error}") from error
     counts = {
         "input_units": plant.ninputs,
@@ -177,7 +193,7 @@ def _plant_from_entries(path: Path, entries: dict, where: str):
 
 def _matrix(path: Path, key: str, value) -> np.ndarray:
     """A real 2-D float matrix from nested lists or an array (1-D: one row or column)."""
-    if isinstance(value, np.ndarray) and value.dtype.kind not in "biuf":
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
         raise fail(path, f"{key} must be a real numeric matrix, got dtype {value.dtype}")
     if isinstance(value, (str, bool)) or _has_non_numbers(value):
         raise fail(
@@ -185,6 +201,10 @@ def _matrix(path: Path, key: str, value) -> np.ndarray:
         )
     try:
         array = np.array(value, dtype=float)
+    except OverflowError as error:  # a TOML integer of hundreds of digits
+        raise fail(
+            path, f"{key} holds an integer too large for a float; give numbers below 1.8e308"
+        ) from error
     except (TypeError, ValueError) as error:
         raise fail(
             path, f"{key} must be a rectangular matrix (rows of equal length) of numbers"
@@ -207,14 +227,20 @@ def _has_non_numbers(value) -> bool:
 
 
 def _read_toml(path: Path) -> DesignFile:
+    data = read_bytes(path, "plant")
     try:
-        with path.open("rb") as handle:
-            document = tomllib.load(handle)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise fail(
+            path,
+            f"not valid TOML: the file is not UTF-8 text (byte 0x{data[error.start]:02x} at "
+            f"offset {error.start}); save it as UTF-8",
+        ) from error
+    try:
+        document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise fail(path, f"not valid TOML: {error}") from error
-    except UnicodeDecodeError as error:
-        raise fail(path, "not valid TOML: the file is not UTF-8 text") from error
-    _known_keys(path, document, _TOP_KEYS, "the top level")
+    known_keys(path, document, _TOP_KEYS, "the top level")
     plant_table = document.get("plant")
     if not isinstance(plant_table, dict):
         raise fail(
@@ -222,12 +248,12 @@ def _read_toml(path: Path) -> DesignFile:
             "missing [plant] table: give A, B, C (and optional D, inputs, outputs, states) "
             "under [plant]",
         )
-    _known_keys(path, plant_table, _PLANT_KEYS, "[plant]")
+    known_keys(path, plant_table, _PLANT_KEYS, "[plant]")
     plant, units = _plant_from_entries(path, plant_table, "[plant] table")
     design = document.get("design", {})
     if not isinstance(design, dict):
         raise fail(path, "design must be a table [design]")
-    _known_keys(path, design, _DESIGN_KEYS, "[design]")
+    known_keys(path, design, _DESIGN_KEYS, "[design]")
     T_u = _positive(path, "[design] T_u", design["T_u"], "s") if "T_u" in design else None
     duration = (
         _positive(path, "[design] duration", design["duration"], "s")
@@ -243,6 +269,12 @@ def _read_toml(path: Path) -> DesignFile:
             and all(isinstance(i, int) and not isinstance(i, bool) for i in indices)
         ):
             raise fail(path, f"[design] indices must be a list of integers, got {brief(indices)}")
+        if not all(0 <= index <= plant.nstates for index in indices):
+            raise fail(
+                path,
+                f"[design] indices must lie in 0..{plant.nstates} (the plant order n, which "
+                f"they sum to), got {brief(indices)}",
+            )
         indices = tuple(indices)
     reference = None
     if "reference" in document:
@@ -258,33 +290,35 @@ def _read_toml(path: Path) -> DesignFile:
     )
 
 
-def _known_keys(path: Path, table: dict, allowed: Sequence[str], where: str) -> None:
-    unknown = sorted(set(table) - set(allowed))
-    if unknown:
+def _number(path: Path, key: str, value, unit: str) -> float:
+    """A TOML number as a float; refuses bools, strings and integers beyond float range."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise fail(path, f"{key} must be a number in {unit}, got {brief(value)}")
+    try:
+        return float(value)
+    except OverflowError as error:
         raise fail(
-            path,
-            f"unknown key(s) {', '.join(unknown)} in {where}; expected only {', '.join(allowed)}",
-        )
+            path, f"{key} = {brief(value)} is too large for a float; give a number in {unit}"
+        ) from error
 
 
 def _positive(path: Path, key: str, value, unit: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise fail(path, f"{key} must be a number in {unit}, got {brief(value)}")
-    if not math.isfinite(value) or value <= 0:
-        raise fail(path, f"{key} must be a positive finite number in {unit}, got {value}")
-    return float(value)
+    number = _number(path, key, value, unit)
+    if not math.isfinite(number) or number <= 0:
+        raise fail(path, f"{key} must be a positive finite number in {unit}, got {brief(value)}")
+    return number
 
 
 def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Reference:
     if not isinstance(table, dict):
         raise fail(path, "reference must be a table [reference]")
-    _known_keys(path, table, _REFERENCE_KEYS, "[reference]")
+    known_keys(path, table, _REFERENCE_KEYS, "[reference]")
     outputs = tuple(plant.output_labels)
     if "file" in table:
         if set(table) != {"file"}:
             raise fail(path, "[reference] gives either file = '...csv' or moves, not both")
-        if not isinstance(table["file"], str):
-            raise fail(path, "[reference] file must be a string (a CSV path)")
+        if not isinstance(table["file"], str) or not table["file"].strip():
+            raise fail(path, f"[reference] file must be a CSV path, got {brief(table['file'])}")
         reference = read_reference_csv(path.parent / table["file"])
         check_reference_outputs(reference, outputs, source=path)
         return reference
@@ -309,10 +343,16 @@ def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Refere
     order = table.get("order", 7)
     if isinstance(order, bool) or not isinstance(order, int):
         raise fail(path, f"[reference] order must be an odd integer, got {brief(order)}")
-    t0 = table.get("t0", 0.0)
-    if isinstance(t0, bool) or not isinstance(t0, (int, float)) or not math.isfinite(t0):
+    if not 1 <= order <= MAX_REFERENCE_ORDER:
+        raise fail(
+            path,
+            f"[reference] order must be an odd integer from 1 to {MAX_REFERENCE_ORDER} "
+            f"(higher orders lose accuracy in double precision), got {brief(order)}",
+        )
+    t0 = _number(path, "[reference] t0", table.get("t0", 0.0), "s")
+    if not math.isfinite(t0):
         raise fail(path, f"[reference] t0 must be a finite number in s, got {brief(t0)}")
     try:
-        return point_to_point(stroke, duration, order=order, t0=float(t0), names=outputs)
+        return point_to_point(stroke, duration, order=order, t0=t0, names=outputs)
     except MRFFError as error:
         raise fail(path, f"[reference]: {error}") from error

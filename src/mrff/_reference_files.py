@@ -12,14 +12,22 @@ import csv
 import io
 import re
 from collections.abc import Sequence
+from numbers import Integral
 from pathlib import Path
 
 import numpy as np
 import scipy.interpolate
 
 from mrff._atomic import atomic_file
-from mrff._file_readers import check_extension, fail, numeric_rows, read_csv_rows
-from mrff.errors import ParameterError
+from mrff._file_readers import (
+    as_path,
+    check_extension,
+    fail,
+    numeric_rows,
+    read_csv_rows,
+    write_target,
+)
+from mrff.errors import MRFFError, MRFFTypeError, ParameterError
 from mrff.reference import Reference
 
 __all__ = ["check_reference_outputs", "read_reference_csv", "write_reference_csv"]
@@ -27,6 +35,9 @@ __all__ = ["check_reference_outputs", "read_reference_csv", "write_reference_csv
 # name, optional ":dK", optional unit in brackets after white space ("x_m:d1 [m/s]"); brackets
 # without white space belong to the name, so python-control's default names ("y[0]") work
 _COLUMN = re.compile(r"^\s*([^\s:]+)(?::d(\d+))?(?:\s+\[([^\]]*)\])?\s*$")
+# a knot table with r derivative columns reads back as pieces of degree 2 r + 1; more
+# columns than 10 (degree 21) are only written when the reference's degree needs them
+MAX_DERIVATIVES = 10
 
 
 def read_reference_csv(path) -> Reference:
@@ -55,12 +66,17 @@ def read_reference_csv(path) -> Reference:
     Raises
     ------
     FileFormatError
-        For a bad header, a row of the wrong length, a non-numeric or non-finite entry,
-        fewer than two knots or knot times that do not increase.
+        For a file that cannot be read (a directory, no permission, empty, not UTF-8), a
+        bad header, a row of the wrong length, a non-numeric or non-finite entry, fewer
+        than two knots or knot times that do not increase;
+        :class:`~mrff.errors.MissingFileError` (also a ``FileNotFoundError``) if the file
+        does not exist.
+    MRFFTypeError, ParameterError
+        If ``path`` is not a file name.
     """
-    path = Path(path)
+    path = as_path(path)
     check_extension(path, (".csv",), "reference knot table")
-    header, rows, _ = read_csv_rows(path)
+    header, rows, _ = read_csv_rows(path, "reference knot table")
     if not header or header[0].strip().split("[")[0].strip() != "t":
         raise fail(path, f"the header must start with 't', got {header[:1]}")
     outputs: list[tuple[str, list[int]]] = []
@@ -92,12 +108,15 @@ def read_reference_csv(path) -> Reference:
         row = int(np.argmax(np.diff(times) <= 0.0)) + 2
         raise fail(path, f"knot times must increase strictly; knot {row} does not")
     references = []
-    for name, columns in outputs:
-        derivatives = table[:, columns]  # (knots, r + 1)
-        bernstein = scipy.interpolate.BPoly.from_derivatives(times, derivatives)
-        references.append(Reference.from_ppoly(bernstein, names=[name]))
-    names = [name for name, _ in outputs]
-    return Reference.stack(references, names=names)
+    try:
+        for name, columns in outputs:
+            derivatives = table[:, columns]  # (knots, r + 1)
+            bernstein = scipy.interpolate.BPoly.from_derivatives(times, derivatives)
+            references.append(Reference.from_ppoly(bernstein, names=[name]))
+        names = [name for name, _ in outputs]
+        return Reference.stack(references, names=names)
+    except MRFFError as error:
+        raise fail(path, f"{error}") from error
 
 
 def write_reference_csv(path, reference: Reference, *, derivatives: int | None = None) -> Path:
@@ -110,8 +129,9 @@ def write_reference_csv(path, reference: Reference, *, derivatives: int | None =
     reference : Reference
         The reference; its break points become the knots.
     derivatives : int, optional
-        Derivative columns ``r`` for every output; by default, for each output, the least
-        ``r`` with ``2 r + 1`` at least the degree of that output's pieces.
+        Derivative columns ``r`` for every output, at most 10 (or the least ``r`` the
+        reference's degree needs, if more); by default, for each output, the least ``r``
+        with ``2 r + 1`` at least the degree of that output's pieces.
 
     Returns
     -------
@@ -120,17 +140,36 @@ def write_reference_csv(path, reference: Reference, *, derivatives: int | None =
     Raises
     ------
     ParameterError
-        If an output name holds white space or ``:``, ``2 r + 1`` is below an output's
-        degree, or a derivative up to ``r`` jumps at a
-        break point: the table could not reproduce the reference exactly.
+        If an output name holds white space, ``:`` or a NUL character, ``2 r + 1`` is
+        below an output's degree, ``derivatives`` is negative or above the limit, a
+        derivative up to ``r`` jumps at a break point (the table could not reproduce the
+        reference exactly), or ``path`` is a directory.
+    MRFFTypeError
+        If ``path`` is not a file name, ``reference`` not a Reference or ``derivatives``
+        not an integer.
+    FileFormatError
+        For an extension other than ``.csv``; :class:`~mrff.errors.MissingFileError` if
+        the folder does not exist.
     """
-    path = Path(path)
+    if not isinstance(reference, Reference):
+        raise MRFFTypeError(
+            f"reference must be a Reference (e.g. from point_to_point), got "
+            f"{type(reference).__name__}"
+        )
+    path = write_target(path, "path")
     check_extension(path, (".csv",), "reference knot table")
+    if derivatives is not None and (
+        isinstance(derivatives, bool) or not isinstance(derivatives, Integral)
+    ):
+        raise MRFFTypeError(
+            f"derivatives must be an integer (derivative columns per output), got "
+            f"{type(derivatives).__name__} {derivatives!r}"
+        )
     for name in reference.names:
-        if not re.fullmatch(r"[^\s:]+", name):
+        if not re.fullmatch(r"[^\s:\x00]+", name) or not _utf8(name):
             raise ParameterError(
-                f"output name {name!r} cannot head a knot-table column (no white space or "
-                "':'); rename the reference's outputs, e.g. x_m"
+                f"output name {name!r} cannot head a knot-table column (no white space, ':' or NUL"
+                "; valid UTF-8); rename the reference's outputs, e.g. x_m"
             )
     coefficients = np.asarray(reference.coefficients)  # (degree + 1, pieces, p)
     used = np.any(coefficients != 0.0, axis=1)  # (degree + 1, p): powers in use, highest first
@@ -139,6 +178,12 @@ def write_reference_csv(path, reference: Reference, *, derivatives: int | None =
     if derivatives is None:
         orders = needed
     else:
+        limit = max(MAX_DERIVATIVES, int(needed.max(initial=0)))
+        if not 0 <= derivatives <= limit:
+            raise ParameterError(
+                f"derivatives must be an integer from 0 to {limit} (a table with r "
+                f"derivative columns reads back as degree 2 r + 1 pieces), got {derivatives}"
+            )
         orders = np.full(reference.n_outputs, int(derivatives))
         if np.any(orders < needed):
             j = int(np.argmax(orders < needed))
@@ -173,6 +218,14 @@ def write_reference_csv(path, reference: Reference, *, derivatives: int | None =
     with atomic_file(path) as handle:
         handle.write(text.getvalue().encode())
     return path
+
+
+def _utf8(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def check_reference_outputs(reference: Reference, outputs: Sequence[str], *, source) -> None:

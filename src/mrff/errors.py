@@ -84,3 +84,10 @@ class MRFFWarning(UserWarning):
 
 class IllConditionedWarning(MRFFWarning):
     """A matrix that mrff solves with is ill-conditioned: digits of the result are lost."""
+
+
+class MissingFileError(FileFormatError, FileNotFoundError):
+    """A file to read, or the folder of a file to write, does not exist.
+
+    Both an :class:`MRFFError` (its message names the file and what to do) and a
+    ``FileNotFoundError``, so code that catches the latter keeps working."""
