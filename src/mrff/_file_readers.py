@@ -26,6 +26,7 @@ __all__ = [
     "as_path",
     "brief",
     "check_extension",
+    "csv_header_line",
     "fail",
     "format_header_cell",
     "known_keys",
@@ -108,7 +109,7 @@ def read_bytes(path: Path, what: str) -> bytes:
         If it is a directory, cannot be read (permission denied, I/O error) or is empty.
     """
     if not path.exists():
-        raise MissingFileError(f"{path}: file not found; check the {what} file's path")
+        raise MissingFileError(f"file not found: {path}; check the {what} file's path")
     if path.is_dir():
         raise fail(path, f"is a directory, not a {what} file; give the file inside it")
     try:
@@ -323,6 +324,18 @@ def parse_header_cell(cell: str) -> tuple[str, str | None]:
         ):
             return _text(_strip_tokens(tokens[:opening])), _text(_strip_tokens(inside))
     return _text(_strip_tokens(tokens)), None
+
+
+def csv_header_line(cells: Sequence[str]) -> str:
+    """One CSV record (RFC 4180) for ``cells``, ending in ``\n``.
+
+    The csv module quotes a field holding the delimiter, a quote or ``\n``, but not one
+    holding a lone ``\r``, which a reader takes for a line end: then every field is quoted.
+    """
+    text = io.StringIO()
+    quoting = csv.QUOTE_ALL if any("\r" in cell for cell in cells) else csv.QUOTE_MINIMAL
+    csv.writer(text, lineterminator="\n", quoting=quoting).writerow(cells)
+    return text.getvalue()
 
 
 def format_header_cell(name: str, unit: str | None) -> str:

@@ -21,6 +21,7 @@ from mrff._file_readers import (
     as_path,
     brief,
     check_extension,
+    csv_header_line,
     fail,
     format_header_cell,
     known_keys,
@@ -135,10 +136,9 @@ def _table_csv(signal: FeedforwardSignal, units, name: str) -> bytes:
     text.write(f"# mrff feedforward table {name}: row k holds on [t_k, t_k + T_u)\n")
     text.write(f"# T_u = {signal.T_u!r}\n")
     text.write(f"# samples_per_frame = {signal.samples_per_frame}\n")
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(["t [s]", *labels])
+    text.write(csv_header_line(["t [s]", *labels]))
     rows = np.concatenate([signal.times[:, None], signal.values], axis=1)
-    writer.writerows([[repr(float(x)) for x in row] for row in rows])
+    csv.writer(text, lineterminator="\n").writerows([[repr(float(x)) for x in row] for row in rows])
     return text.getvalue().encode()
 
 
