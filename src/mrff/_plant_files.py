@@ -26,7 +26,7 @@ from mrff._file_readers import (
     read_npz,
 )
 from mrff._reference_files import check_reference_outputs, read_reference_csv
-from mrff.errors import MRFFError, MRFFTypeError
+from mrff.errors import MissingFileError, MRFFError, MRFFTypeError
 from mrff.plant import as_plant
 from mrff.reference import Reference, point_to_point
 
@@ -319,7 +319,10 @@ def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Refere
             raise fail(path, "[reference] gives either file = '...csv' or moves, not both")
         if not isinstance(table["file"], str) or not table["file"].strip():
             raise fail(path, f"[reference] file must be a CSV path, got {brief(table['file'])}")
-        reference = read_reference_csv(path.parent / table["file"])
+        try:
+            reference = read_reference_csv(path.parent / table["file"])
+        except MissingFileError as error:  # name the file that refers to it, too
+            raise MissingFileError(f"{path}: [reference] file: {error}") from error
         check_reference_outputs(reference, outputs, source=path)
         return reference
     missing = [key for key in ("stroke", "duration") if key not in table]
