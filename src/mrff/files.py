@@ -15,8 +15,13 @@ Writers
 Every write is atomic: the data go to a temporary file in the target's directory, which is
 renamed onto the target (``os.replace``) only when it is complete. On failure the
 temporary file is removed. Every reader raises :class:`~mrff.errors.FileFormatError` naming
-the file, what is wrong and what is expected. ``docs/file-formats.md`` documents the
-formats.
+the file, what is wrong and what is expected, also for a file that is missing
+(:class:`~mrff.errors.MissingFileError`, a ``FileNotFoundError`` too), a directory,
+unreadable, empty or not UTF-8; arguments of the wrong type raise
+:class:`~mrff.errors.MRFFTypeError` naming the parameter. Names and units cannot break a
+written file: they are escaped and quoted in CSV headers and escaped in C comments, and
+the CSV and ``.npz`` tables give them back exactly. ``docs/file-formats.md`` documents the
+formats and these rules.
 
 The code lives in private modules, one per job: ``_plant_files`` (plant and design
 files), ``_reference_files`` (knot tables), ``_tables`` (feedforward tables),
