@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 import control
 import numpy as np
 
-from mrff._validate import finite_scalar
+from mrff._validate import finite_result, finite_scalar
 from mrff.errors import ParameterError
 from mrff.models._mechanics import mass_spring_damper_plant
 
@@ -129,6 +129,12 @@ class NonCollocatedStage:
                 f"K_thetay - M_x L_g g = {self.pitch_stiffness:g} N m/rad is not positive: "
                 "gravity makes the pitch unstable; increase K_thetay or lower the CoG (L_g)"
             )
+        for label in ("mass_matrix", "stiffness_matrix", "numerator"):
+            finite_result(
+                getattr(self, label),
+                f"the {label} of the stage",
+                advice="a parameter is of an extreme size; give SI values of plausible size",
+            )
 
     @property
     def pitch_stiffness(self) -> float:
@@ -161,16 +167,30 @@ class NonCollocatedStage:
     @property
     def zeros(self) -> np.ndarray:
         """The zeros of ``x_m / f_x``, rad/s: the roots of :attr:`numerator`, sorted by
-        real part (1 zero when ``n_2 = 0``, else 2)."""
+        real part (1 zero when ``n_2 = 0``, none when also ``n_1 = 0``, else 2).
+
+        Raises
+        ------
+        ParameterError
+            If the numerator vanishes (``x_m`` does not depend on ``f_x``).
+        """
         n_2, n_1, n_0 = self.numerator
-        if n_2 == 0.0:
+        if n_2 == 0.0 and n_1 == 0.0:
+            if n_0 == 0.0:
+                raise ParameterError(
+                    "x_m / f_x is identically zero for these parameters (n_2 = n_1 = n_0 = 0): "
+                    "the sensor does not see the force; move L_m or L_fx"
+                )
+            roots = np.zeros(0, dtype=complex)
+        elif n_2 == 0.0:
             roots = np.array([-n_0 / n_1], dtype=complex)
         else:
             discriminant = n_1**2 - 4.0 * n_2 * n_0
             if discriminant >= 0.0:
                 # the cancellation-free form of the quadratic formula
                 q = -0.5 * (n_1 + math.copysign(math.sqrt(discriminant), n_1))
-                roots = np.array([q / n_2, n_0 / q], dtype=complex)
+                # q = 0 only when n_1 = n_0 = 0: a double zero at s = 0
+                roots = np.array([q / n_2, n_0 / q if q != 0.0 else 0.0], dtype=complex)
             else:
                 imaginary = math.sqrt(-discriminant) / (2.0 * abs(n_2))
                 real = -n_1 / (2.0 * n_2)

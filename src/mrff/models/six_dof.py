@@ -8,7 +8,7 @@ from dataclasses import dataclass, fields
 import control
 import numpy as np
 
-from mrff._validate import finite_array, finite_scalar
+from mrff._validate import finite_array, finite_result, finite_scalar
 from mrff.errors import DimensionError, ParameterError
 from mrff.models._mechanics import mass_spring_damper_plant, second_order
 
@@ -155,6 +155,26 @@ class SixDofStage:
                     "is not positive: gravity makes the tilt unstable; increase the stiffness "
                     "or lower the CoG (cog[2])"
                 )
+        self._check_representable()
+
+    def _check_representable(self) -> None:
+        """The matrices of the mass-matrix form must be finite and ``M`` numerically positive
+        definite (it is in exact arithmetic: its Schur complement is the inertia)."""
+        for label in ("mass_matrix", "stiffness_matrix", "input_matrix", "output_matrix"):
+            finite_result(
+                getattr(self, label),
+                f"the {label} of the stage",
+                advice="a parameter is of an extreme size; give SI values of plausible size",
+            )
+        try:
+            np.linalg.cholesky(self.mass_matrix)
+        except np.linalg.LinAlgError as exc:
+            raise ParameterError(
+                f"the mass matrix about the CoR is not numerically positive definite: mass = "
+                f"{self.mass:g} kg and cog = {self.cog} m swamp the inertia "
+                f"(largest principal moment {np.linalg.eigvalsh(np.array(self.inertia))[-1]:g} "
+                "kg m^2) in double precision; give values of plausible relative size"
+            ) from exc
 
     def _check_inertia(self) -> None:
         inertia = np.array(self.inertia)

@@ -9,7 +9,7 @@ import control
 import numpy as np
 import scipy.linalg
 
-from mrff._validate import finite_scalar
+from mrff._validate import finite_result, finite_scalar, one_of
 from mrff.errors import ParameterError
 from mrff.models._mechanics import mass_spring_damper_plant, second_order
 
@@ -74,7 +74,9 @@ class TwoDofStage:
 
     def __post_init__(self) -> None:
         for field in fields(self):
-            finite_scalar(getattr(self, field.name), field.name)
+            object.__setattr__(
+                self, field.name, finite_scalar(getattr(self, field.name), field.name)
+            )
         for name in ("M_x1", "M_x2", "J_thetay", "K_x1", "K_thetay"):
             value = getattr(self, name)
             if value <= 0.0:
@@ -87,6 +89,12 @@ class TwoDofStage:
             raise ParameterError(
                 f"K_thetay - M_x2 L_g2 g = {self.pitch_stiffness:g} N m/rad is not positive: "
                 "gravity makes the pitch unstable; increase K_thetay"
+            )
+        for label in ("mass_matrix", "stiffness_matrix", "input_matrix", "output_matrix"):
+            finite_result(
+                getattr(self, label),
+                f"the {label} of the stage",
+                advice="a parameter is of an extreme size; give SI values of plausible size",
             )
 
     # ---- the matrices of the mass-matrix form ---------------------------------------
@@ -162,9 +170,16 @@ class TwoDofStage:
         -------
         tuple of control.StateSpace
             ``(G2_x, G2_theta)``, each with states ``q, dq``.
+
+        Raises
+        ------
+        MRFFTypeError
+            If ``kind`` is not a string.
+        ParameterError
+            For an unknown ``kind``, or ``"dominant"`` on a stage whose diagonal element has
+            no resonance.
         """
-        if kind not in SISO_NOMINAL_KINDS:
-            raise ParameterError(f"kind must be one of {SISO_NOMINAL_KINDS}, got {kind!r}")
+        kind = one_of(kind, "kind", SISO_NOMINAL_KINDS)
         signals = [("f_x", "x_m"), ("tau_y", "theta_y")]
         models = []
         for axis, (input_name, output_name) in enumerate(signals):
@@ -193,7 +208,13 @@ class TwoDofStage:
         b = np.asarray(plant.B)[:, axis]
         c = np.asarray(plant.C)[axis]
         poles, right = scipy.linalg.eig(A)
-        left = np.linalg.solve(right, b)  # modal input coefficients, no explicit inverse
+        try:
+            left = np.linalg.solve(right, b)  # modal input coefficients, no explicit inverse
+        except np.linalg.LinAlgError as exc:
+            raise ParameterError(
+                f"kind='dominant': the modes of this stage are not independent (a repeated "
+                f"pole), so g_{axis + 1}{axis + 1} has no modal residues; use kind='decoupled'"
+            ) from exc
         residues = (c @ right) * left
         upper = poles.imag > 0
         peaks = np.abs(residues[upper]) / np.abs(poles[upper].real)
