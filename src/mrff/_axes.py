@@ -9,6 +9,7 @@ from collections.abc import Sequence
 
 import control
 
+from mrff._validate import sequence_argument
 from mrff.errors import DimensionError
 from mrff.plant import as_plant
 
@@ -37,10 +38,13 @@ def siso_axis_models(
 
     Raises
     ------
+    MRFFTypeError
+        If ``models`` is not a sequence (a single plant, a string) or holds a non-plant.
     DimensionError
         If there are not ``count`` models or one of them is not SISO.
     """
-    plants = [as_plant(model) for model in models]
+    items = sequence_argument(models, f"the {what}s", what=f"SISO plants, one per axis ({count})")
+    plants = [as_plant(model) for model in items]
     if len(plants) != count:
         raise DimensionError(f"{len(plants)} {what}s for {against}")
     for axis, plant in enumerate(plants):

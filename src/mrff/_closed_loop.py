@@ -17,11 +17,18 @@ import numpy as np
 from mrff._axes import siso_axis_models
 from mrff._pid import PIDController
 from mrff._recursion import propagate
-from mrff._validate import finite_array, read_only
+from mrff._validate import (
+    finite_array,
+    finite_result,
+    integer_in_range,
+    read_only,
+    restore_read_only,
+)
 from mrff.errors import (
     DimensionError,
     FrameError,
     MRFFTypeError,
+    NonFiniteError,
     ParameterError,
     UnsupportedPlantError,
 )
@@ -40,6 +47,28 @@ __all__ = [
 
 #: The feedback references :func:`closed_loop` accepts by name.
 FEEDBACK_REFERENCES = ("nominal", "desired")
+
+#: Most intersample points (samples times ``intersample``) one closed-loop run evaluates:
+#: each holds every plant state, so memory grows with it (5e6 points of 8 states are 320 MB).
+MAX_INTERSAMPLE_POINTS = 5_000_000
+
+
+def _check_seed(seed):
+    """``None`` or a non-negative integer, as ``numpy.random.default_rng`` takes it."""
+    if seed is None:
+        return None
+    return integer_in_range(seed, "seed", minimum=0)
+
+
+def _check_intersample(intersample, samples: int) -> int:
+    intersample = integer_in_range(intersample, "intersample", minimum=0)
+    if intersample * samples > MAX_INTERSAMPLE_POINTS:
+        raise ParameterError(
+            f"intersample = {intersample} on {samples} samples gives {intersample * samples} "
+            f"intersample points, more than the limit {MAX_INTERSAMPLE_POINTS} (each holds every "
+            "plant state, so memory grows with it); lower intersample"
+        )
+    return intersample
 
 
 def _check_delay(computation_delay) -> int:
@@ -127,6 +156,12 @@ def _prepare_loop(plant, controller, computation_delay) -> _Loop:
             "the closed loop needs a plant without direct feedthrough (D = 0)"
         )
     Phi, Gamma = zoh_matrices(A_p, B_p, controller.T_u)
+    finite_result(
+        np.hstack([Phi, Gamma]),
+        f"the plant's zero-order-hold matrices at T_u = {controller.T_u:g} s",
+        advice="T_u times the plant's fastest rate is too large for expm; rescale the plant "
+        "or use a smaller T_u",
+    )
     A_c, B_c, C_c, D_c = controller.A, controller.B, controller.C, controller.D
     q = A_c.shape[0]
     # feedback law: u_fb = C_c xi + D_c (r - v) - D_c C_p x
@@ -205,6 +240,10 @@ class ClosedLoopResult:
     sensor_noise: np.ndarray
     seed: int | None
 
+    def __setstate__(self, state: dict) -> None:
+        # unpickled numpy arrays are writeable: keep the result read-only
+        restore_read_only(self, state)
+
     @property
     def samples_per_frame(self) -> int:
         return self.simulation.samples_per_frame
@@ -240,6 +279,15 @@ def nominal_output(models, signal: FeedforwardSignal) -> np.ndarray:
     -------
     ndarray of shape (K, p)
         ``y_nom(t_k)`` for ``k = 0 .. K-1``: the feedback reference of the nominal kind.
+
+    Raises
+    ------
+    MRFFTypeError
+        If ``signal`` is not a FeedforwardSignal or ``models`` not a plant or plants.
+    DimensionError
+        If there is not one SISO model per input of ``signal``.
+    NonFiniteError
+        If the model's output overflows (an unstable design model over a long signal).
     """
     if not isinstance(signal, FeedforwardSignal):
         raise MRFFTypeError(f"signal must be a FeedforwardSignal, got {type(signal).__name__}")
@@ -261,8 +309,15 @@ def nominal_output(models, signal: FeedforwardSignal) -> np.ndarray:
                 samples_per_frame=signal.samples_per_frame,
             )
             columns.append(simulate(model, axis_signal).outputs[:-1])
-        return np.hstack(columns)
-    return np.array(simulate(models, signal).outputs[:-1])
+        values = np.hstack(columns)
+    else:
+        values = np.array(simulate(models, signal).outputs[:-1])
+    return finite_result(
+        values,
+        "the nominal output of the design model",
+        advice="the design model is unstable over this signal; use a stable design model "
+        'or feedback_reference="desired"',
+    )
 
 
 def closed_loop(
@@ -304,12 +359,12 @@ def closed_loop(
     sensor_noise : float or array_like of shape (p,)
         Standard deviation of white Gaussian measurement noise per output, output units.
     seed : int or None
-        Seed of the noise (``numpy.random.default_rng(seed)``).
+        Seed of the noise (``numpy.random.default_rng(seed)``), ``>= 0``.
     computation_delay : int
         0 (default): ``u_fb[k]`` uses ``y[k]``. 1: it is applied at ``k + 1``.
     intersample : int
         Points per hold interval at which to also evaluate the outputs (for
-        ``tracking.intersample``).
+        ``tracking.intersample``); at most :data:`MAX_INTERSAMPLE_POINTS` in all.
 
     Returns
     -------
@@ -327,10 +382,12 @@ def closed_loop(
         If the controller's ``T_u`` differs from the feedforward's, or ``nominal_input``
         is on another grid.
     ParameterError
-        For an unknown ``feedback_reference``, a missing ``nominal_model``, negative noise or
-        a delay other than 0 or 1.
+        For an unknown ``feedback_reference``, a missing ``nominal_model``, negative noise,
+        a delay other than 0 or 1, a negative seed or too many intersample points.
     UnsupportedPlantError
         For a plant with direct feedthrough.
+    NonFiniteError
+        If the loop diverges so far that its states overflow (the message gives the time).
     """
     loop = _prepare_loop(plant, controller, computation_delay)
     return _run_loop(
@@ -379,6 +436,8 @@ def _run_loop(
             f"{feedforward.T_u:g} s; design the PID at the feedforward's T_u"
         )
     K = feedforward.n_samples
+    seed = _check_seed(seed)
+    intersample = _check_intersample(intersample, K)
     times = feedforward.start + np.arange(K + 1) * feedforward.T_u
     desired_values = np.asarray(desired(times))
 
@@ -401,6 +460,7 @@ def _run_loop(
     w = np.hstack([u_ff, reference - noise])
     states = propagate(F, G, w, np.zeros(F.shape[0]))
     u_total = states[:-1] @ H.T + w @ J.T
+    _check_diverged(states, u_total, times, F)
     n = loop.C_p.shape[1]
     plant_states = states[:, :n]
     outputs = plant_states @ loop.C_p.T
@@ -451,6 +511,20 @@ def _run_loop(
     )
 
 
+def _check_diverged(states, inputs, times, F) -> None:
+    """Refuse a run whose states or inputs overflowed: never return NaN silently."""
+    bad = ~np.all(np.isfinite(states), axis=1)
+    bad[:-1] |= ~np.all(np.isfinite(inputs), axis=1)
+    if np.any(bad):
+        first = int(np.argmax(bad))
+        radius = float(np.abs(np.linalg.eigvals(F)).max())
+        raise NonFiniteError(
+            f"the closed loop diverges: its states overflow at t = {times[first]:.6g} s "
+            f"(spectral radius {radius:.6g}, stable below 1); check the controller against "
+            "the plant, or shorten the run"
+        )
+
+
 def _feedback_reference(choice, model, nominal_input, feedforward, desired_values, K, p):
     if isinstance(choice, str):
         if choice == "desired":
@@ -477,6 +551,11 @@ def _feedback_reference(choice, model, nominal_input, feedforward, desired_value
             )
         values = nominal_output(model, driving)
         kind = "nominal"
+    elif isinstance(choice, (bytes, dict)) or choice is None:
+        raise MRFFTypeError(
+            f"feedback_reference must be one of {FEEDBACK_REFERENCES} or an array of shape "
+            f"({K}, {p}), got {type(choice).__name__}"
+        )
     else:
         values = finite_array(choice, "feedback_reference")
         kind = "given"

@@ -16,7 +16,13 @@ from numbers import Integral
 import control
 import numpy as np
 
-from mrff._validate import finite_scalar, positive_scalar
+from mrff._validate import (
+    finite_array,
+    finite_result,
+    finite_scalar,
+    integer_in_range,
+    positive_scalar,
+)
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.plant import as_plant, plant_matrices
 
@@ -47,8 +53,12 @@ class Perturbation:
 
     Raises
     ------
+    MRFFTypeError
+        For a ``parameter_scale`` that is not a mapping of names (strings) to numbers, a
+        non-numeric noise or a seed that is not an integer.
     ParameterError
-        For a non-positive factor, frequency or damping, or negative noise.
+        For a non-positive factor, frequency or damping, negative noise, a repeated name or
+        a negative seed.
     """
 
     parameter_scale: tuple[tuple[str, float], ...] = ()
@@ -74,12 +84,23 @@ class Perturbation:
                     "parameter_scale must map parameter names to factors, got "
                     f"{type(scale).__name__}"
                 ) from exc
+            if not isinstance(name, str):
+                raise MRFFTypeError(
+                    f"parameter_scale keys must be parameter names (strings), got "
+                    f"{type(name).__name__} {name!r}"
+                )
             factor = finite_scalar(factor, f"parameter_scale[{name!r}]")
             if factor <= 0.0:
                 raise ParameterError(
                     f"parameter_scale[{name!r}] must be a positive factor, got {factor}"
                 )
-            pairs.append((str(name), factor))
+            pairs.append((name, factor))
+        names = [name for name, _ in pairs]
+        repeated = sorted({name for name in names if names.count(name) > 1})
+        if repeated:
+            raise ParameterError(
+                f"parameter_scale gives {repeated} more than once; give one factor per parameter"
+            )
         object.__setattr__(self, "parameter_scale", tuple(sorted(pairs)))
         if self.resonance_hz is not None:
             object.__setattr__(
@@ -88,14 +109,17 @@ class Perturbation:
         object.__setattr__(
             self, "resonance_damping", positive_scalar(self.resonance_damping, "resonance_damping")
         )
-        noise = np.atleast_1d(np.asarray(self.sensor_noise, dtype=float))
-        if noise.ndim != 1 or not np.all(np.isfinite(noise)) or np.any(noise < 0.0):
+        noise = np.atleast_1d(finite_array(self.sensor_noise, "sensor_noise"))
+        if noise.ndim != 1 or noise.size == 0 or np.any(noise < 0.0):
             raise ParameterError(
-                f"sensor_noise must be finite standard deviations >= 0, got {self.sensor_noise}"
+                "sensor_noise must be one or more standard deviations >= 0, got "
+                f"{self.sensor_noise}"
             )
         object.__setattr__(self, "sensor_noise", tuple(float(value) for value in noise))
         if isinstance(self.seed, bool) or not isinstance(self.seed, Integral):
             raise MRFFTypeError(f"seed must be an integer, got {type(self.seed).__name__}")
+        # numpy.random.default_rng refuses negative seeds
+        object.__setattr__(self, "seed", integer_in_range(self.seed, "seed", minimum=0))
 
     @property
     def is_zero(self) -> bool:
@@ -136,7 +160,15 @@ class Perturbation:
         return add_output_resonance(plant, self.resonance_hz, self.resonance_damping)
 
     def noise_for(self, outputs: int) -> np.ndarray:
-        """Noise standard deviation per output, shape ``(outputs,)``."""
+        """Noise standard deviation per output, shape ``(outputs,)``.
+
+        Raises
+        ------
+        MRFFTypeError, ParameterError
+            For ``outputs`` that is not an integer ``>= 1``, or noise given for another
+            number of outputs.
+        """
+        outputs = integer_in_range(outputs, "outputs", minimum=1)
         noise = np.asarray(self.sensor_noise, dtype=float)
         if noise.size == 1:
             return np.full(outputs, noise[0])
@@ -182,6 +214,26 @@ def add_output_resonance(plant, frequency_hz: float, damping: float) -> control.
     """``diag(w^2 / (s^2 + 2 zeta w s + w^2)) P(s)`` in state space, unit static gain.
 
     States: the plant's, then ``(q_i, dq_i)`` of each output's mode.
+
+    Parameters
+    ----------
+    plant : plant
+        Continuous, without direct feedthrough.
+    frequency_hz : float
+        ``w / (2 pi)`` of the mode, Hz, positive.
+    damping : float
+        ``zeta > 0``.
+
+    Returns
+    -------
+    control.StateSpace
+
+    Raises
+    ------
+    ParameterError
+        For a plant with feedthrough, or a non-positive frequency or damping.
+    NonFiniteError
+        If ``w^2`` overflows (an extreme frequency).
     """
     model = as_plant(plant)
     A, B, C, D = plant_matrices(model)
@@ -204,6 +256,11 @@ def add_output_resonance(plant, frequency_hz: float, damping: float) -> control.
         A_t[dq, dq] = -2.0 * zeta * omega
         A_t[dq, :n] = omega**2 * C[i]
         C_t[i, q] = 1.0
+    finite_result(
+        A_t,
+        f"the flexible mode at {frequency_hz:g} Hz",
+        advice="give a frequency of plausible size",
+    )
     states = list(model.state_labels) + [
         f"{kind}_{name}" for name in model.output_labels for kind in ("flex", "dflex")
     ]

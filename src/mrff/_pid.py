@@ -8,13 +8,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import control
 import numpy as np
 import scipy.signal
 
-from mrff._validate import positive_scalar, read_only
+from mrff._validate import (
+    finite_array,
+    finite_result,
+    finite_scalar,
+    instance_of,
+    positive_scalar,
+    read_only,
+    relative_tolerance,
+    restore_read_only,
+    sequence_argument,
+    string_sequence,
+)
 from mrff.errors import DimensionError, ParameterError, UnsupportedPlantError
 from mrff.plant import as_plant, plant_matrices
 
@@ -33,13 +44,23 @@ def second_order_coefficients(model, *, rtol: float = 1e-9) -> tuple[float, floa
     model : plant
         SISO, two states, no feedthrough, relative degree two (``TwoDofStage.siso_nominal()``).
     rtol : float
-        ``|C B|`` counts as zero below ``rtol |C| |A| |B|``.
+        ``|C B|`` counts as zero below ``rtol |C| |A| |B|``; in ``(0, 1)``.
+
+    Returns
+    -------
+    tuple of float
+        ``(M, D, K)``, finite.
 
     Raises
     ------
     UnsupportedPlantError
         If the model is not SISO of order two with relative degree two.
+    ParameterError
+        For a ``rtol`` outside ``(0, 1)``.
+    NonFiniteError
+        If ``(M, D, K)`` overflow (a model of extreme scale).
     """
+    rtol = relative_tolerance(rtol, "rtol")
     plant = as_plant(model)
     A, B, C, D = plant_matrices(plant)
     if A.shape != (2, 2) or B.shape[1] != 1 or C.shape[0] != 1:
@@ -58,7 +79,13 @@ def second_order_coefficients(model, *, rtol: float = 1e-9) -> tuple[float, floa
     if markov_2 == 0.0:
         raise UnsupportedPlantError("the model's input does not reach its output (C A B = 0)")
     mass = 1.0 / markov_2
-    return mass, -float(np.trace(A)) * mass, float(np.linalg.det(A)) * mass
+    coefficients = (mass, -float(np.trace(A)) * mass, float(np.linalg.det(A)) * mass)
+    finite_result(
+        coefficients,
+        "(M, D, K) of the second-order model",
+        advice=f"C A B = {markov_2:.3g} and the poles are of extreme scale; rescale the model",
+    )
+    return coefficients
 
 
 @dataclass(frozen=True)
@@ -70,6 +97,16 @@ class PIDGains:
     derivative: float
     filter_time_constant: float
     fourth_pole: float
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            object.__setattr__(self, item.name, finite_scalar(getattr(self, item.name), item.name))
+        for name in ("filter_time_constant", "fourth_pole"):
+            if getattr(self, name) <= 0.0:
+                raise ParameterError(
+                    f"{name} must be positive (a stable derivative filter and fourth pole), "
+                    f"got {getattr(self, name)}"
+                )
 
 
 def pid_gains(
@@ -99,10 +136,17 @@ def pid_gains(
 
     Raises
     ------
+    MRFFTypeError
+        If an argument is not a real number.
+    NonFiniteError
+        If an argument is NaN or infinite, or the gains overflow (a model or pole of
+        extreme scale).
     ParameterError
         If ``M <= 0``, ``f_c <= 0`` or the filter is too slow for a stable fourth pole.
     """
     mass = positive_scalar(mass, "mass")
+    damping = finite_scalar(damping, "damping")
+    stiffness = finite_scalar(stiffness, "stiffness")
     pole_hz = positive_scalar(pole_hz, "pole_hz", unit="Hz")
     filter_ratio = positive_scalar(filter_ratio, "filter_ratio")
     omega = 2.0 * math.pi * pole_hz
@@ -120,6 +164,12 @@ def pid_gains(
     integral = mass * tau * c0
     proportional = mass * tau * c1 - stiffness - integral * tau
     derivative = mass * tau * c2 - damping - stiffness * tau - proportional * tau
+    finite_result(
+        (proportional, integral, derivative, fourth),
+        f"the PID gains of M = {mass:g}, D = {damping:g}, K = {stiffness:g} at "
+        f"pole_hz = {pole_hz:g}",
+        advice="the model or the pole is of extreme scale; give SI values of plausible size",
+    )
     return PIDGains(float(proportional), float(integral), float(derivative), tau, float(fourth))
 
 
@@ -161,6 +211,50 @@ class PIDController:
     D: np.ndarray = field(repr=False)
     input_names: tuple[str, ...] = ()
     output_names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        for name in ("T_u", "pole_hz", "filter_ratio"):
+            object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
+        gains = tuple(sequence_argument(self.gains, "gains", what="PIDGains, one per axis"))
+        for index, gain in enumerate(gains):
+            instance_of(gain, PIDGains, f"gains[{index}]", hint="from pid_gains")
+        m = len(gains)
+        if m == 0:
+            raise DimensionError("gains is empty: a PIDController needs at least one axis")
+        object.__setattr__(self, "gains", gains)
+        expected = {
+            "axis_models": (m, 3),
+            "A": (2 * m, 2 * m),
+            "B": (2 * m, m),
+            "C": (m, 2 * m),
+            "D": (m, m),
+        }
+        for name, shape in expected.items():
+            object.__setattr__(self, name, _read_only_matrix(getattr(self, name), name, shape))
+        matrices = tuple(
+            sequence_argument(self.continuous_matrices, "continuous_matrices", what="matrices")
+        )
+        if len(matrices) != 4:
+            raise DimensionError(
+                f"continuous_matrices must be (A, B, C, D) of C(s), got {len(matrices)} matrices"
+            )
+        object.__setattr__(
+            self,
+            "continuous_matrices",
+            tuple(
+                _read_only_matrix(matrix, f"continuous_matrices[{index}]", expected[label])
+                for index, (matrix, label) in enumerate(zip(matrices, "ABCD", strict=True))
+            ),
+        )
+        for name in ("input_names", "output_names"):
+            names = string_sequence(getattr(self, name), name)
+            if names and len(names) != m:
+                raise DimensionError(f"{name} has {len(names)} names for {m} axes")
+            object.__setattr__(self, name, names)
+
+    def __setstate__(self, state: dict) -> None:
+        # unpickled numpy arrays are writeable: keep the controller read-only
+        restore_read_only(self, state)
 
     @property
     def n_axes(self) -> int:
@@ -231,8 +325,14 @@ def design_pid(
 
     Raises
     ------
+    MRFFTypeError
+        If ``axis_models`` is not a plant or a sequence of plants.
+    DimensionError
+        If ``axis_models`` is empty.
     UnsupportedPlantError
         If an axis model is not ``1 / (M s^2 + D s + K)``.
+    NonFiniteError
+        If the gains or the discretized controller overflow.
     ParameterError
         For a non-positive ``T_u`` or ``pole_hz``, a ``filter_ratio`` too small, or a
         filter corner above the Nyquist frequency ``pi / T_u``.
@@ -242,7 +342,8 @@ def design_pid(
     filter_ratio = positive_scalar(filter_ratio, "filter_ratio")
     if isinstance(axis_models, (control.StateSpace, scipy.signal.StateSpace)):
         axis_models = [axis_models]
-    models = [as_plant(model) for model in axis_models]
+    items = sequence_argument(axis_models, "axis_models", what="SISO G_2 models, one per axis")
+    models = [as_plant(model) for model in items]
     if not models:
         raise DimensionError("axis_models is empty: give one G_2 per axis")
     corner = filter_ratio * 2.0 * math.pi * pole_hz
@@ -275,6 +376,11 @@ def design_pid(
     input_names = tuple(model.input_labels[0] for model in models)
     output_names = tuple(model.output_labels[0] for model in models)
     A_d, B_d, C_d, D_d, _ = scipy.signal.cont2discrete((A, B, C, D), T_u, method="bilinear")
+    finite_result(
+        np.hstack([A_d, B_d, C_d.T]),
+        f"the Tustin discretization of the PID at T_u = {T_u:g} s",
+        advice="the gains are of extreme scale; check the axis models and pole_hz",
+    )
     return PIDController(
         T_u=T_u,
         pole_hz=pole_hz,
@@ -289,3 +395,11 @@ def design_pid(
         input_names=input_names,
         output_names=output_names,
     )
+
+
+def _read_only_matrix(value, name: str, shape: tuple[int, int]) -> np.ndarray:
+    """``value`` as a finite read-only float matrix of ``shape``."""
+    matrix = finite_array(value, name)
+    if matrix.shape != shape:
+        raise DimensionError(f"{name} has shape {matrix.shape} but should be {shape}")
+    return read_only(matrix)

@@ -10,19 +10,27 @@ from __future__ import annotations
 import dataclasses
 import math
 import multiprocessing
+import os
 import sys
 import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from numbers import Integral
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from mrff._experiment_designs import METHODS, ExperimentConditions, _designs
 from mrff._perturbation import Perturbation
-from mrff._validate import finite_scalar, read_only
+from mrff._validate import (
+    finite_scalar,
+    instance_of,
+    integer_in_range,
+    one_of,
+    read_only,
+    restore_read_only,
+    string_sequence,
+)
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.feedback import _prepare_loop, _run_loop
 from mrff.models.two_dof import TwoDofStage
@@ -44,6 +52,44 @@ SWEPT_PARAMETERS = (
 )
 
 _PERCENTILES = (5, 25, 50, 75, 95)
+
+#: Most samples of one sweep. Every sample runs three closed loops (tens of ms each), so
+#: 100 000 samples already take hours on one core, while the percentiles settle within a
+#: few thousand; the drawn factors and peaks are allocated up front.
+MAX_SWEEP_SAMPLES = 100_000
+
+#: Samples per task sent to a worker process, at most.
+_CHUNK = 25
+
+
+def available_cpus() -> int:
+    """The number of CPUs this process may run on, at least 1.
+
+    ``os.process_cpu_count()`` where it exists (Python >= 3.13), else the scheduler
+    affinity mask (``os.sched_getaffinity``, what that function reads on Linux), else
+    ``os.cpu_count()``.
+    """
+    counter = getattr(os, "process_cpu_count", None)
+    if counter is not None:
+        count = counter()
+    elif hasattr(os, "sched_getaffinity"):
+        count = len(os.sched_getaffinity(0))
+    else:
+        count = os.cpu_count()
+    return max(1, count or 1)
+
+
+def worker_processes(jobs: int, samples: int) -> tuple[int, int]:
+    """``(processes, chunk)``: how many workers a sweep of ``samples`` starts for ``jobs``.
+
+    ``jobs`` is an upper bound. The sweep never starts more processes than it has tasks
+    (chunks of at most 25 samples, about four per worker) or than :func:`available_cpus`:
+    ``jobs = 300`` for 4 samples starts at most 4 processes, and on a 2-core machine at
+    most 2. One process means the sweep runs in the calling process, without a pool.
+    """
+    processes = max(1, min(jobs, samples, available_cpus()))
+    chunk = max(1, min(_CHUNK, math.ceil(samples / (4 * processes))))
+    return min(processes, math.ceil(samples / chunk)), chunk
 
 
 @dataclass(frozen=True)
@@ -82,14 +128,23 @@ class SweepResult:
     base: Perturbation
     conditions: dict = field(repr=False)
 
+    def __setstate__(self, state: dict) -> None:
+        # unpickled numpy arrays are writeable: keep the result read-only
+        restore_read_only(self, state)
+
     @property
     def samples(self) -> int:
         return self.scales.shape[0]
 
     def percentiles(self, kind: str = "sample") -> dict:
-        """``{method: {output: {"p5", "p25", "p50", "p75", "p95", "max", "mean"}}}``."""
-        if kind not in ("sample", "frame"):
-            raise ParameterError(f"kind must be 'sample' or 'frame', got {kind!r}")
+        """``{method: {output: {"p5", "p25", "p50", "p75", "p95", "max", "mean"}}}``.
+
+        Raises
+        ------
+        MRFFTypeError, ParameterError
+            If ``kind`` is not ``"sample"`` or ``"frame"``.
+        """
+        one_of(kind, "kind", ("sample", "frame"))
         peaks = self.sample if kind == "sample" else self.frame
         result = {}
         for index, method in enumerate(METHODS):
@@ -224,7 +279,7 @@ def monte_carlo(
     Parameters
     ----------
     samples : int
-        Number of random plants ``S >= 1``.
+        Number of random plants, ``1 <= S <=`` :data:`MAX_SWEEP_SAMPLES`.
     seed : int
         All draws (factors, and the noise seed of each sample) come from
         ``numpy.random.SeedSequence(seed)`` in the parent process, so the same seed gives
@@ -237,8 +292,10 @@ def monte_carlo(
         Flexible mode and noise for every sample, and factors multiplying the drawn ones;
         none by default (parameter errors only).
     jobs : int
-        Number of worker processes (``concurrent.futures.ProcessPoolExecutor``); 1 runs in
-        this process.
+        Most worker processes (``concurrent.futures.ProcessPoolExecutor``), ``>= 1``. The
+        sweep starts ``min(jobs, tasks, CPUs)`` of them (:func:`worker_processes`: never more
+        than the work or :func:`available_cpus`); 1 runs in this process. The numbers do not
+        depend on it.
     progress : bool
         Show a progress bar on stderr.
     stage, T_u, indices, stroke, move_time, duration, pole_hz, filter_ratio, nominal_kind,
@@ -251,26 +308,26 @@ def monte_carlo(
 
     Raises
     ------
+    MRFFTypeError
+        For ``samples``, ``jobs`` or ``seed`` that are not integers (bools and floats
+        included), ``parameters`` that is not a sequence of names, a ``base`` that is not a
+        :class:`Perturbation` or a ``progress`` that is not a bool.
     ParameterError
-        For ``samples < 1``, ``jobs < 1``, a spread outside ``(0, 1)`` or an unknown
-        parameter name.
+        For ``samples`` outside ``[1, MAX_SWEEP_SAMPLES]``, ``jobs < 1``, a negative seed, a
+        spread outside ``(0, 1)``, an unknown or repeated parameter name, and the errors of
+        :func:`run_experiment`'s conditions.
     """
     conditions = ExperimentConditions.from_arguments(locals())
-    for name, value in (("samples", samples), ("jobs", jobs), ("seed", seed)):
-        if isinstance(value, bool) or not isinstance(value, Integral):
-            raise MRFFTypeError(f"{name} must be an integer, got {type(value).__name__}")
-    if samples < 1:
-        raise ParameterError(f"samples must be >= 1, got {samples}")
-    if jobs < 1:
-        raise ParameterError(f"jobs must be >= 1 worker processes, got {jobs}")
-    spread = finite_scalar(spread, "spread")
-    if not 0.0 < spread < 1.0:
-        raise ParameterError(f"spread must be in (0, 1) (a relative error), got {spread}")
+    samples, jobs, seed, spread = check_sweep_options(
+        samples=samples, jobs=jobs, seed=seed, spread=spread, progress=progress
+    )
     stage = conditions.stage
     base = Perturbation() if base is None else base
-    if not isinstance(base, Perturbation):
-        raise MRFFTypeError(f"base must be a Perturbation, got {type(base).__name__}")
-    parameters = tuple(str(name) for name in parameters)
+    instance_of(base, Perturbation, "base")
+    parameters = string_sequence(parameters, "parameters")
+    repeated = sorted({name for name in parameters if parameters.count(name) > 1})
+    if repeated:
+        raise ParameterError(f"parameters names {repeated} more than once; give each once")
     Perturbation(parameter_scale={name: 1.0 for name in parameters}).true_model(stage)
     designs = _designs(conditions, intersample=0)
     sequence = np.random.SeedSequence(seed)
@@ -280,7 +337,7 @@ def monte_carlo(
     )
     noise_seeds = noise_sequence.generate_state(samples, dtype=np.uint32).astype(np.int64)
 
-    chunk = max(1, min(25, math.ceil(samples / (4 * jobs))))
+    processes, chunk = worker_processes(jobs, samples)
     payloads = [
         (
             start,
@@ -306,7 +363,7 @@ def monte_carlo(
         radius[start : start + len(r)] = r
         bar.update(len(f))
 
-    if jobs == 1:
+    if processes == 1:
         for payload in payloads:
             _store(_sweep_chunk(payload))
     else:
@@ -315,7 +372,7 @@ def monte_carlo(
         methods = multiprocessing.get_all_start_methods()
         context = multiprocessing.get_context("fork" if "fork" in methods else None)
         pool = ProcessPoolExecutor(
-            max_workers=jobs, mp_context=context, initializer=_single_blas_thread
+            max_workers=processes, mp_context=context, initializer=_single_blas_thread
         )
         try:
             futures = [pool.submit(_sweep_chunk, payload) for payload in payloads]
@@ -335,3 +392,23 @@ def monte_carlo(
         base=base,
         conditions=designs.conditions,
     )
+
+
+def check_sweep_options(*, samples, jobs, seed, spread, progress) -> tuple[int, int, int, float]:
+    """``(samples, jobs, seed, spread)`` checked (see :func:`monte_carlo`), before any work."""
+    samples = integer_in_range(
+        samples,
+        "samples",
+        minimum=1,
+        maximum=MAX_SWEEP_SAMPLES,
+        why="each sample runs three closed loops, so a sweep this long takes hours, and the "
+        "percentiles settle within a few thousand samples",
+    )
+    jobs = integer_in_range(jobs, "jobs", minimum=1)
+    seed = integer_in_range(seed, "seed", minimum=0)
+    spread = finite_scalar(spread, "spread")
+    if not 0.0 < spread < 1.0:
+        raise ParameterError(f"spread must be in (0, 1) (a relative error), got {spread}")
+    if not isinstance(progress, bool):
+        raise MRFFTypeError(f"progress must be True or False, got {type(progress).__name__}")
+    return samples, jobs, seed, spread

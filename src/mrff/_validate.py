@@ -151,8 +151,7 @@ def instance_of(value, kind: type, name: str, *, hint: str = ""):
     if not isinstance(value, kind):
         suffix = f" ({hint})" if hint else ""
         raise MRFFTypeError(
-            f"{name} must be a {kind.__name__}{suffix}, got {type(value).__name__} "
-            f"{_shown(value)}"
+            f"{name} must be a {kind.__name__}{suffix}, got {type(value).__name__} {_shown(value)}"
         )
     return value
 

@@ -21,8 +21,16 @@ import scipy.signal
 
 from mrff._axes import siso_axis_models
 from mrff._recursion import propagate
-from mrff._validate import positive_scalar
-from mrff.errors import DimensionError, ParameterError, UnsupportedPlantError
+from mrff._validate import (
+    finite_result,
+    instance_of,
+    one_of,
+    positive_scalar,
+    relative_tolerance,
+    sequence_argument,
+    string_sequence,
+)
+from mrff.errors import DimensionError, FrameError, NonFiniteError, UnsupportedPlantError
 from mrff.multirate import MultirateFeedforward
 from mrff.plant import as_plant, plant_matrices
 from mrff.reference import Reference
@@ -48,11 +56,28 @@ PRECOMPENSATOR_DISCRETIZATIONS = {"tustin": "bilinear", "zoh": "zoh"}
 def relative_degrees(plant, *, rtol: float = 1e-10) -> np.ndarray:
     """Relative degree ``r_i`` of each output: the first ``k`` with ``c_i A^(k-1) B != 0``.
 
+    Parameters
+    ----------
+    plant : plant
+        Anything :func:`mrff.plant.as_plant` accepts.
+    rtol : float
+        ``c_i A^(k-1) B`` counts as zero below ``rtol |c_i| max(|A|, 1)^(k-1) |B|``; in
+        ``(0, 1)``.
+
+    Returns
+    -------
+    ndarray of int, shape (p,)
+
     Raises
     ------
+    MRFFTypeError, NonFiniteError, ParameterError
+        For a ``rtol`` that is not a number in ``(0, 1)``.
     UnsupportedPlantError
         If an output does not depend on the input at all.
+    NonFiniteError
+        If the Markov parameters overflow (a plant of extreme scale).
     """
+    rtol = relative_tolerance(rtol, "rtol")
     A, B, C, _ = plant_matrices(plant)
     n = A.shape[0]
     degrees = np.zeros(C.shape[0], dtype=int)
@@ -67,6 +92,11 @@ def relative_degrees(plant, *, rtol: float = 1e-10) -> np.ndarray:
                 break
             markov = markov @ A
             scale *= max(np.linalg.norm(A, 2), 1.0)
+            if not (np.isfinite(scale) and np.all(np.isfinite(markov))):
+                raise NonFiniteError(
+                    f"the Markov parameters c_{i} A^k B of output {i} overflow at k = {k}: the "
+                    "plant is of extreme scale; rescale its states, time or units"
+                )
         else:
             raise UnsupportedPlantError(f"output {i} of the plant does not depend on the input")
     return degrees
@@ -101,7 +131,12 @@ def decoupling_precompensator(plant, *, rtol: float = 1e-10) -> control.StateSpa
     UnsupportedPlantError
         For a non-square plant, direct feedthrough, a singular decoupling matrix or zero
         dynamics (``sum r_i < n``).
+    ParameterError
+        For a ``rtol`` outside ``(0, 1)``.
+    NonFiniteError
+        If the realization of ``K`` overflows.
     """
+    rtol = relative_tolerance(rtol, "rtol")
     model = as_plant(plant)
     A, B, C, D = plant_matrices(model)
     n, m = B.shape
@@ -114,8 +149,8 @@ def decoupling_precompensator(plant, *, rtol: float = 1e-10) -> control.StateSpa
     degrees = relative_degrees(model, rtol=rtol)
     if degrees.sum() != n:
         raise UnsupportedPlantError(
-            f"relative degrees {tuple(degrees)} add up to {degrees.sum()}, not n = {n}: the "
-            "plant has zero dynamics, so P^-1 diag(P) is not realized this way"
+            f"relative degrees {tuple(int(r) for r in degrees)} add up to {degrees.sum()}, "
+            f"not n = {n}: the plant has zero dynamics, so P^-1 diag(P) is not realized this way"
         )
     decoupling = np.vstack(
         [C[i] @ np.linalg.matrix_power(A, r - 1) @ B for i, r in enumerate(degrees)]
@@ -147,6 +182,11 @@ def decoupling_precompensator(plant, *, rtol: float = 1e-10) -> control.StateSpa
     state_part = M_r - highest @ np.linalg.solve(omega, M_w)
     C_k = np.linalg.solve(decoupling, state_part)
     D_k = np.linalg.solve(decoupling, N_r)
+    finite_result(
+        np.hstack([C_k, D_k]),
+        "the precompensator's output matrices",
+        advice="the plant is of extreme scale; rescale its states, time or units",
+    )
     return control.ss(
         A_k,
         B_k,
@@ -202,6 +242,11 @@ def decoupled_plant(plant, *, rtol: float = 1e-10) -> control.StateSpace:
     and is what method 2 would drive if ``K`` were implemented exactly (in continuous time).
     Simulating it under a held ``v`` separates the effect of discretizing ``K`` from the
     rest. States: the plant's, then ``K``'s; inputs ``v[i]``; outputs the plant's.
+
+    Raises
+    ------
+    UnsupportedPlantError, ParameterError, NonFiniteError
+        As :func:`decoupling_precompensator`.
     """
     model = as_plant(plant)
     A, B, C, D = plant_matrices(model)
@@ -225,14 +270,50 @@ def combine_signals(signals: Sequence[FeedforwardSignal], *, input_names=None) -
     Each signal is zero before its start and holds its last value after its end (a
     stage held at its final position needs a constant input). All must share ``T_u`` and a
     common grid ``t0 + k T_u``.
+
+    Parameters
+    ----------
+    signals : sequence of FeedforwardSignal
+        At least one; the combined signal has their inputs side by side, in order.
+    input_names : sequence of str, optional
+        One name per combined input; the signals' names by default.
+
+    Returns
+    -------
+    FeedforwardSignal
+        From the earliest start to the latest end; ``samples_per_frame`` is the least common
+        multiple of the signals' when the length is a multiple of it, else 1.
+
+    Raises
+    ------
+    MRFFTypeError
+        If ``signals`` is not a sequence of FeedforwardSignal, or a name is not a string.
+    DimensionError
+        For no signals, signals with different ``T_u`` or a wrong number of names.
+    FrameError
+        If the signals' starts are not on one grid ``t0 + k T_u``.
     """
-    signals = list(signals)
+    signals = sequence_argument(signals, "signals", what="FeedforwardSignal")
+    if not signals:
+        raise DimensionError("signals is empty: give at least one FeedforwardSignal to combine")
+    for index, signal in enumerate(signals):
+        instance_of(signal, FeedforwardSignal, f"signals[{index}]")
     T_u = signals[0].T_u
     for signal in signals:
         if abs(signal.T_u - T_u) > 1e-12 * T_u:
-            raise DimensionError("signals to combine must share T_u")
+            raise DimensionError(
+                f"signals to combine must share T_u, got {signal.T_u:g} s and {T_u:g} s"
+            )
     origin = min(signal.start for signal in signals)
-    offsets = [round((signal.start - origin) / T_u) for signal in signals]
+    steps = [(signal.start - origin) / T_u for signal in signals]
+    offsets = [round(step) for step in steps]
+    for step, offset in zip(steps, offsets, strict=True):
+        # the starts are sums of T_u multiples: a few ulps of the step count are round-off
+        if abs(step - offset) > 1e-6:
+            raise FrameError(
+                f"the signals' starts are not on one grid t0 + k T_u: one starts "
+                f"{step:.6g} periods after the first; shift it by a whole number of T_u"
+            )
     length = max(offset + signal.n_samples for offset, signal in zip(offsets, signals, strict=True))
     columns = []
     for offset, signal in zip(offsets, signals, strict=True):
@@ -241,8 +322,11 @@ def combine_signals(signals: Sequence[FeedforwardSignal], *, input_names=None) -
         column[offset + signal.n_samples :] = signal.values[-1]
         columns.append(column)
     frames = int(np.lcm.reduce([signal.samples_per_frame for signal in signals]))
+    total = sum(signal.n_inputs for signal in signals)
     if input_names is None:
         input_names = [name for signal in signals for name in signal.input_names]
+    else:
+        input_names = list(string_sequence(input_names, "input_names", count=total))
     return FeedforwardSignal.from_array(
         np.hstack(columns),
         T_u=T_u,
@@ -287,12 +371,27 @@ def decoupled_feedforward(
     input_names : sequence of str, optional
         Names of the plant inputs; the nominal models' input names by default.
 
+    Returns
+    -------
+    FeedforwardSignal
+        One input per axis, held every ``T_u``.
+
     Raises
     ------
+    MRFFTypeError
+        If ``reference`` is not a Reference, ``nominal_models`` not a sequence of plants or
+        a name not a string.
+    NonFiniteError, ParameterError
+        For a ``T_u`` or ``duration`` that is not a finite positive number.
     DimensionError
-        If there is not one SISO nominal model per output of ``reference``.
+        If there is not one SISO nominal model per output of ``reference``, or not one
+        name per axis.
     """
     T_u = positive_scalar(T_u, "T_u", unit="s")
+    duration = positive_scalar(duration, "duration", unit="s")
+    instance_of(reference, Reference, "reference", hint="e.g. from mrff.point_to_point")
+    if input_names is not None:
+        input_names = string_sequence(input_names, "input_names", count=reference.n_outputs)
     models = siso_axis_models(
         nominal_models,
         reference.n_outputs,
@@ -304,7 +403,7 @@ def decoupled_feedforward(
         trajectory = state_trajectory(model, _axis_reference(reference, axis))
         design = MultirateFeedforward(model, T_u=T_u)
         signals.append(design.input(trajectory, duration=duration))
-    names = input_names if input_names is not None else [m.input_labels[0] for m in models]
+    names = list(input_names) if input_names is not None else [m.input_labels[0] for m in models]
     return combine_signals(signals, input_names=names)
 
 
@@ -337,18 +436,27 @@ def precompensated_feedforward(
         How ``K(s)`` is discretized at ``T_u``: the paper's bilinear transform, or a
         zero-order hold of its input.
 
+    Returns
+    -------
+    FeedforwardSignal
+        The plant input, named after the plant's inputs.
+
     Raises
     ------
+    MRFFTypeError
+        For a ``discretization`` that is not a string, and as :func:`decoupled_feedforward`.
     ParameterError
         For an unknown ``discretization``.
+    DimensionError
+        If the number of axes differs from the plant's inputs.
+    UnsupportedPlantError
+        As :func:`decoupling_precompensator`.
+    NonFiniteError
+        If the discretized precompensator or its output overflows.
     """
     model = as_plant(plant)
     T_u = positive_scalar(T_u, "T_u", unit="s")
-    if discretization not in PRECOMPENSATOR_DISCRETIZATIONS:
-        raise ParameterError(
-            f"discretization must be one of {tuple(PRECOMPENSATOR_DISCRETIZATIONS)}, got "
-            f"{discretization!r}"
-        )
+    one_of(discretization, "discretization", tuple(PRECOMPENSATOR_DISCRETIZATIONS))
     siso = decoupled_feedforward(nominal_models, reference, T_u=T_u, duration=duration)
     if siso.n_inputs != model.ninputs:
         raise DimensionError(f"{siso.n_inputs} axes for a plant with {model.ninputs} inputs")
@@ -360,6 +468,12 @@ def precompensated_feedforward(
     )
     states = propagate(A_d, B_d, np.asarray(siso.values), np.zeros(A_d.shape[0]))
     values = states[:-1] @ C_d.T + np.asarray(siso.values) @ D_d.T
+    finite_result(
+        values,
+        "the precompensated feedforward",
+        advice=f"the {discretization} discretization of K(s) at T_u = {T_u:g} s is unstable "
+        "or overflows; use a smaller T_u",
+    )
     return FeedforwardSignal.from_array(
         values,
         T_u=T_u,

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,11 +43,16 @@ from mrff._perturbation import (
     add_output_resonance,
 )
 from mrff._sweep import (
+    MAX_SWEEP_SAMPLES,
     SWEPT_PARAMETERS,
     SweepResult,
     _Progress,  # noqa: F401 (the progress bar, used by the tests)
+    available_cpus,
+    check_sweep_options,
     monte_carlo,
+    worker_processes,
 )
+from mrff._validate import restore_read_only
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.feedback import ClosedLoopResult, PIDController, closed_loop, closed_loop_matrices
 from mrff.models.two_dof import TwoDofStage
@@ -55,14 +61,18 @@ from mrff.simulate import SimulationResult, simulate, tracking_errors
 
 __all__ = [
     "DEFAULT_EXPERIMENT_PERTURBATION",
+    "MAX_SWEEP_SAMPLES",
     "METHODS",
     "SWEPT_PARAMETERS",
+    "ExperimentConditions",
     "ExperimentResult",
     "Perturbation",
     "SweepResult",
     "add_output_resonance",
+    "available_cpus",
     "monte_carlo",
     "run_experiment",
+    "worker_processes",
     "write_experiment",
 ]
 
@@ -95,6 +105,10 @@ class ExperimentResult:
     closed_loop: dict[str, ClosedLoopResult] = field(repr=False)
     feedforward_only: dict[str, SimulationResult] = field(repr=False)
     spectral_radius: float = float("nan")
+
+    def __setstate__(self, state: dict) -> None:
+        # unpickled numpy arrays (inside the nested results) are writeable: keep them read-only
+        restore_read_only(self, state)
 
     @property
     def output_names(self) -> tuple[str, ...]:
@@ -180,6 +194,17 @@ def run_experiment(
     Returns
     -------
     ExperimentResult
+
+    Raises
+    ------
+    MRFFTypeError
+        For a ``perturbation`` or ``stage`` of the wrong type, or a non-numeric option.
+    ParameterError, NonFiniteError, DimensionError
+        For options outside their ranges (:class:`ExperimentConditions`), an
+        ``intersample`` that is negative or gives more than
+        :data:`mrff.feedback.MAX_INTERSAMPLE_POINTS` points.
+    NonFiniteError
+        If a closed loop diverges until its states overflow.
     """
     conditions = ExperimentConditions.from_arguments(locals())
     perturbation = DEFAULT_EXPERIMENT_PERTURBATION if perturbation is None else perturbation
@@ -251,7 +276,23 @@ def write_experiment(
     dict
         ``{"json": name, "figures": [names], "markdown": report section, "summary": numbers}``;
         file names are relative to ``out_dir``.
+
+    Raises
+    ------
+    MRFFTypeError
+        For an ``out_dir`` that is not a path, a ``perturbation`` that is not a
+        :class:`Perturbation`, or sweep options of the wrong type.
+    ParameterError
+        If ``out_dir`` is not an existing folder, or for sweep options out of range (all
+        checked before anything runs).
     """
+    if not isinstance(out_dir, (str, os.PathLike)):
+        raise MRFFTypeError(f"out_dir must be a path (str or Path), got {type(out_dir).__name__}")
+    check_sweep_options(samples=samples, jobs=jobs, seed=seed, spread=spread, progress=progress)
+    if perturbation is not None and not isinstance(perturbation, Perturbation):
+        raise MRFFTypeError(
+            f"perturbation must be a Perturbation, got {type(perturbation).__name__}"
+        )
     from mrff import plots  # figures are a leaf: matplotlib is only imported here
 
     folder = Path(out_dir)

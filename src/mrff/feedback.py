@@ -58,6 +58,7 @@ The code lives in two private modules: ``_pid`` (the design rule) and ``_closed_
 
 from mrff._closed_loop import (
     FEEDBACK_REFERENCES,
+    MAX_INTERSAMPLE_POINTS,
     ClosedLoopResult,
     closed_loop,
     closed_loop_matrices,
@@ -72,6 +73,7 @@ from mrff._pid import PIDGains as PIDGains
 
 __all__ = [
     "FEEDBACK_REFERENCES",
+    "MAX_INTERSAMPLE_POINTS",
     "ClosedLoopResult",
     "PIDController",
     "closed_loop",
