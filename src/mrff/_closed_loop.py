@@ -458,8 +458,10 @@ def _run_loop(
 
     u_ff = np.asarray(feedforward.values)
     w = np.hstack([u_ff, reference - noise])
-    states = propagate(F, G, w, np.zeros(F.shape[0]))
-    u_total = states[:-1] @ H.T + w @ J.T
+    # an unstable loop may overflow: that is checked (and refused) right after, once
+    with np.errstate(over="ignore", invalid="ignore"):
+        states = propagate(F, G, w, np.zeros(F.shape[0]))
+        u_total = states[:-1] @ H.T + w @ J.T
     _check_diverged(states, u_total, times, F)
     n = loop.C_p.shape[1]
     plant_states = states[:, :n]

@@ -243,6 +243,12 @@ def add_output_resonance(plant, frequency_hz: float, damping: float) -> control.
     p = C.shape[0]
     omega = 2.0 * math.pi * positive_scalar(frequency_hz, "frequency_hz", unit="Hz")
     zeta = positive_scalar(damping, "damping")
+    omega_squared = omega * omega  # a float product overflows to inf, ** would raise
+    finite_result(
+        omega_squared * np.abs(C).max(initial=1.0),
+        f"the flexible mode at {frequency_hz:g} Hz",
+        advice="give a frequency of plausible size",
+    )
     size = n + 2 * p
     A_t = np.zeros((size, size))
     A_t[:n, :n] = A
@@ -252,15 +258,10 @@ def add_output_resonance(plant, frequency_hz: float, damping: float) -> control.
     for i in range(p):
         q, dq = n + 2 * i, n + 2 * i + 1
         A_t[q, dq] = 1.0
-        A_t[dq, q] = -(omega**2)
+        A_t[dq, q] = -omega_squared
         A_t[dq, dq] = -2.0 * zeta * omega
-        A_t[dq, :n] = omega**2 * C[i]
+        A_t[dq, :n] = omega_squared * C[i]
         C_t[i, q] = 1.0
-    finite_result(
-        A_t,
-        f"the flexible mode at {frequency_hz:g} Hz",
-        advice="give a frequency of plausible size",
-    )
     states = list(model.state_labels) + [
         f"{kind}_{name}" for name in model.output_labels for kind in ("flex", "dflex")
     ]

@@ -158,9 +158,12 @@ def pid_gains(
             f"{-fourth:.3g} rad/s (unstable); use filter_ratio > 3 + D / (M w_c)"
         )
     # (s + w)^3 (s + p) = s^4 + c3 s^3 + c2 s^2 + c1 s + c0
-    c2 = 3.0 * omega**2 + 3.0 * omega * fourth
-    c1 = omega**3 + 3.0 * omega**2 * fourth
-    c0 = omega**3 * fourth
+    # products, not **: a float product overflows to inf (refused below), ** would raise
+    omega_2 = omega * omega
+    omega_3 = omega_2 * omega
+    c2 = 3.0 * omega_2 + 3.0 * omega * fourth
+    c1 = omega_3 + 3.0 * omega_2 * fourth
+    c0 = omega_3 * fourth
     integral = mass * tau * c0
     proportional = mass * tau * c1 - stiffness - integral * tau
     derivative = mass * tau * c2 - damping - stiffness * tau - proportional * tau

@@ -99,8 +99,9 @@ def mass_spring_damper_plant(
 
 def second_order(gain: float, omega: float, zeta: float, *, inputs, outputs, name):
     """``gain omega^2 / (s^2 + 2 zeta omega s + omega^2)`` in position/velocity states."""
-    A = np.array([[0.0, 1.0], [-(omega**2), -2.0 * zeta * omega]])
-    B = np.array([[0.0], [gain * omega**2]])
+    omega_squared = omega * omega  # a float product overflows to inf, ** would raise
+    A = np.array([[0.0, 1.0], [-omega_squared, -2.0 * zeta * omega]])
+    B = np.array([[0.0], [gain * omega_squared]])
     finite_result(
         np.hstack([A, B]),
         f"the second-order model {name}",
