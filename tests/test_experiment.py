@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import io
 import json
 import math
+import os
 
 import numpy as np
 import pytest
 
+import mrff._sweep
+from _pickling import arrays_of, assert_pickle_round_trip
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.experiment import (
     DEFAULT_EXPERIMENT_PERTURBATION,
@@ -17,8 +21,10 @@ from mrff.experiment import (
     Perturbation,
     _Progress,
     add_output_resonance,
+    available_cpus,
     monte_carlo,
     run_experiment,
+    worker_processes,
     write_experiment,
 )
 from mrff.models import TwoDofStage
@@ -165,6 +171,74 @@ def test_sweep_is_reproducible_and_independent_of_jobs():
     assert np.abs(other.scales - first.scales).max() > 0.0
     assert first.sample.shape == (4, len(METHODS), 2)
     assert np.all((first.scales >= 0.9) & (first.scales <= 1.1))
+
+
+@pytest.mark.parametrize(
+    ("cpus", "jobs", "samples", "expected"),
+    [
+        (8, 300, 4, (4, 1)),  # capped by the work: one sample per process
+        (2, 300, 4, (2, 1)),  # capped by the CPUs
+        (8, 300, 1000, (8, 25)),
+        (8, 3, 200, (3, 17)),  # about four tasks per process
+        (8, 1, 100, (1, 25)),
+        (1, 16, 50, (1, 13)),  # one CPU: in this process
+    ],
+)
+def test_worker_processes_are_capped_by_work_and_cpus(monkeypatch, cpus, jobs, samples, expected):
+    monkeypatch.setattr(mrff._sweep, "available_cpus", lambda: cpus)
+    processes, chunk = worker_processes(jobs, samples)
+    assert (processes, chunk) == expected
+    assert processes <= min(jobs, samples, cpus) and processes <= -(-samples // chunk)
+
+
+def test_available_cpus_prefers_the_process_count(monkeypatch):
+    assert 1 <= available_cpus() <= (os.cpu_count() or 1)
+    monkeypatch.setattr(os, "process_cpu_count", lambda: 3, raising=False)
+    assert available_cpus() == 3
+    # process_cpu_count may not know (None): the affinity mask or cpu_count decides
+    monkeypatch.setattr(os, "process_cpu_count", lambda: None, raising=False)
+    monkeypatch.delattr(os, "sched_getaffinity", raising=False)
+    monkeypatch.setattr(os, "cpu_count", lambda: None)
+    assert available_cpus() == 1
+
+
+class _RecordingPool:
+    """A stand-in for ProcessPoolExecutor that records max_workers and runs in-process."""
+
+    started: list[int] = []
+
+    def __init__(self, max_workers, mp_context=None, initializer=None):
+        self.started.append(max_workers)
+
+    def submit(self, function, *args):
+        future = concurrent.futures.Future()
+        future.set_result(function(*args))
+        return future
+
+    def shutdown(self, wait=True, cancel_futures=False):
+        pass
+
+
+def test_jobs_300_for_4_samples_starts_at_most_the_cpus(monkeypatch):
+    serial = monte_carlo(4, seed=5)
+    monkeypatch.setattr(mrff._sweep, "available_cpus", lambda: 2)
+    monkeypatch.setattr(mrff._sweep, "ProcessPoolExecutor", _RecordingPool)
+    _RecordingPool.started = []
+    capped = monte_carlo(4, seed=5, jobs=300)
+    assert _RecordingPool.started == [2]
+    np.testing.assert_array_equal(capped.sample, serial.sample)
+
+
+def test_sweep_and_experiment_results_pickle_read_only(default_run):
+    copy = assert_pickle_round_trip(default_run)
+    assert copy.summary() == default_run.summary()
+    arrays = arrays_of(copy)
+    assert any(path.startswith(".feedforward_only") for path in arrays)
+    assert not copy.closed_loop["proposed"].outputs.flags.writeable
+    sweep = monte_carlo(2, seed=1)
+    sweep_copy = assert_pickle_round_trip(sweep)
+    assert not sweep_copy.sample.flags.writeable
+    assert sweep_copy.summary() == sweep.summary()
 
 
 def test_sweep_sample_equals_a_single_experiment():

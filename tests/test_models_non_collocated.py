@@ -267,3 +267,28 @@ def test_docstring_examples():
     for module in (mrff.models.non_collocated, mrff.models.six_dof):
         result = doctest.testmod(module)
         assert result.attempted > 0 and result.failed == 0, module.__name__
+
+
+# ---- degenerate numerators: n_2 = n_1 = 0 (exact in binary floating point) -------------------
+_DEGENERATE = {"M_x": 1.0, "L_g": 0.0, "L_fx": -0.5, "L_m": 0.5, "C_x": 0.0, "C_thetay": 0.0}
+
+
+@pytest.mark.parametrize(
+    ("changes", "count"),
+    [
+        ({"J_thetay": 0.25, "K_thetay": 1200.0}, 0),  # n_2 = n_1 = 0, n_0 = -50: no zeros
+        ({"J_thetay": 0.5, "K_thetay": 1250.0}, 2),  # n_1 = n_0 = 0: a double zero at 0
+    ],
+)
+def test_zeros_of_a_degenerate_numerator_match_numpy_roots(changes, count):
+    stage = NonCollocatedStage(**_DEGENERATE, **changes)
+    expected = np.roots(np.trim_zeros(np.array(stage.numerator), "f"))
+    assert stage.zeros.size == count == expected.size
+    np.testing.assert_allclose(np.sort_complex(stage.zeros), np.sort_complex(expected), atol=0)
+
+
+def test_a_numerator_that_vanishes_is_refused():
+    stage = NonCollocatedStage(**_DEGENERATE, J_thetay=0.25, K_thetay=1250.0)
+    assert stage.numerator == (0.0, 0.0, 0.0)
+    with pytest.raises(ParameterError, match="identically zero"):
+        stage.zeros  # noqa: B018

@@ -65,17 +65,16 @@ _CHUNK = 25
 def available_cpus() -> int:
     """The number of CPUs this process may run on, at least 1.
 
-    ``os.process_cpu_count()`` where it exists (Python >= 3.13), else the scheduler
-    affinity mask (``os.sched_getaffinity``, what that function reads on Linux), else
-    ``os.cpu_count()``.
+    ``os.process_cpu_count()`` where it exists (Python >= 3.13) and knows, else the
+    scheduler affinity mask (``os.sched_getaffinity``, what that function reads on Linux),
+    else ``os.cpu_count()``.
     """
     counter = getattr(os, "process_cpu_count", None)
-    if counter is not None:
-        count = counter()
-    elif hasattr(os, "sched_getaffinity"):
+    count = counter() if counter is not None else None
+    if count is None and hasattr(os, "sched_getaffinity"):
         count = len(os.sched_getaffinity(0))
-    else:
-        count = os.cpu_count()
+    if count is None:
+        count = os.cpu_count()  # None when undeterminable
     return max(1, count or 1)
 
 
