@@ -8,6 +8,7 @@ import io
 import json
 import math
 import os
+import typing
 
 import numpy as np
 import pytest
@@ -205,7 +206,7 @@ def test_available_cpus_prefers_the_process_count(monkeypatch):
 class _RecordingPool:
     """A stand-in for ProcessPoolExecutor that records max_workers and runs in-process."""
 
-    started: list[int] = []
+    started: typing.ClassVar[list[int]] = []
 
     def __init__(self, max_workers, mp_context=None, initializer=None):
         self.started.append(max_workers)
