@@ -3,11 +3,16 @@
 
     python3 dev.py reproduce [options]   set up, then run `mrff reproduce`
     python3 dev.py test [pytest options] set up with the test extras, then run the test suite
+    python3 dev.py test --minimum [...]  the same suite in ./.venv-minimum, a separate venv
+                                         whose dependencies are pinned to their declared
+                                         floors by constraints/minimum.txt
     python3 dev.py bench [options]       set up, then run the benchmarks
     python3 dev.py setup                 only set up
 
 Needs only Python >= 3.11 with venv and pip. The virtual environment is rebuilt when
-pyproject.toml changes (a hash of it is kept in .venv/.mrff-setup).
+pyproject.toml changes (a hash of it is kept in .venv/.mrff-setup); .venv-minimum also when
+constraints/minimum.txt changes. The floors in pyproject.toml are the versions pinned in
+constraints/minimum.txt: `test --minimum` is how to check that they still hold.
 """
 
 from __future__ import annotations
@@ -21,25 +26,43 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 VENV = ROOT / ".venv"
-STAMP = VENV / ".mrff-setup"
 BIN = VENV / ("Scripts" if os.name == "nt" else "bin")
 PYTHON = BIN / ("python.exe" if os.name == "nt" else "python")
+MINIMUM_VENV = ROOT / ".venv-minimum"
+MINIMUM_CONSTRAINTS = ROOT / "constraints" / "minimum.txt"
 
 
-def _setup() -> None:
-    digest = hashlib.sha256((ROOT / "pyproject.toml").read_bytes()).hexdigest()
-    if STAMP.exists() and STAMP.read_text().strip() == digest and PYTHON.exists():
+def _python(venv_dir: Path) -> Path:
+    return venv_dir / ("Scripts" if os.name == "nt" else "bin") / (
+        "python.exe" if os.name == "nt" else "python"
+    )
+
+
+def _setup(venv_dir: Path = VENV, extras: str = "test,dev", constraints: Path | None = None):
+    """Create ``venv_dir`` once and install mrff[extras] into it (pinned by ``constraints``);
+    again whenever pyproject.toml or the constraints file change."""
+    python, stamp = _python(venv_dir), venv_dir / ".mrff-setup"
+    hashed = (ROOT / "pyproject.toml").read_bytes()
+    if constraints is not None:
+        hashed += constraints.read_bytes()
+    digest = hashlib.sha256(hashed).hexdigest()
+    if stamp.exists() and stamp.read_text().strip() == digest and python.exists():
         return
     if sys.version_info < (3, 11):  # noqa: UP036 - dev.py may run on an older python3
         sys.exit(f"dev.py: mrff needs Python >= 3.11, this is {sys.version.split()[0]}")
-    if not PYTHON.exists():
-        print(f"dev.py: creating {VENV}", flush=True)
-        venv.EnvBuilder(with_pip=True).create(VENV)
-    print("dev.py: installing mrff with its test and dev extras", flush=True)
-    pip = [str(PYTHON), "-m", "pip", "--disable-pip-version-check", "-q"]
+    if not python.exists():
+        print(f"dev.py: creating {venv_dir}", flush=True)
+        venv.EnvBuilder(with_pip=True).create(venv_dir)
+    pinned = [] if constraints is None else ["-c", str(constraints)]
+    print(
+        f"dev.py: installing mrff with its {extras} extras"
+        + ("" if constraints is None else f", pinned by {constraints.relative_to(ROOT)}"),
+        flush=True,
+    )
+    pip = [str(python), "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run([*pip, "install", "--upgrade", "pip"], check=True)
-    subprocess.run([*pip, "install", "-e", f"{ROOT}[test,dev]"], check=True)
-    STAMP.write_text(digest + "\n")
+    subprocess.run([*pip, "install", "-e", f"{ROOT}[{extras}]", *pinned], check=True)
+    stamp.write_text(digest + "\n")
 
 
 def main(argv: list[str]) -> int:
@@ -47,6 +70,11 @@ def main(argv: list[str]) -> int:
         print(__doc__)
         return 0 if argv else 2
     job, rest = argv[0], argv[1:]
+    if job == "test" and "--minimum" in rest:
+        rest = [argument for argument in rest if argument != "--minimum"]
+        _setup(MINIMUM_VENV, "test", MINIMUM_CONSTRAINTS)
+        command = [str(_python(MINIMUM_VENV)), "-m", "pytest", "-n", "2", *rest]
+        return subprocess.run(command, cwd=ROOT).returncode
     jobs = {
         "setup": [],
         "reproduce": [str(PYTHON), "-m", "mrff", "reproduce", *rest],
