@@ -4,6 +4,32 @@ Both methods reduce the plant to the same *core*: a slow part ``xi' = J xi + G1 
 eigenvalues are the invariant zeros, and a polynomial part ``sum_k P_k y^(k)``, so that the
 state trajectory is ``x_d = X_slow xi + sum_k P_k y^(k)``. :mod:`mrff.state_trajectory`
 evaluates that core in closed form.
+
+Scale-invariant decisions
+-------------------------
+Every structural decision (ranks of ``B`` and ``C``, controllability, observability, the
+staircase of the inverse, zeros at ``s = 0``) is taken on the *balanced* plant of
+:func:`balance`: an exact diagonal state similarity and input/output scaling by powers of
+two, so that the answer is the same for a plant and for any rescaling of its states,
+inputs and outputs (physical units, a track pitch, a modal normalization). The results are
+mapped back into the user's realization exactly (a power of two times a float is exact).
+
+Tolerances (the one place they are defined)
+-------------------------------------------
+``rtol`` (given by the caller: :func:`mrff.state_trajectory` ``rtol=1e-10``,
+:func:`mrff.invariant_zeros` ``rtol=1e-9``) is relative to the norm of the balanced matrix
+the tested block comes from:
+
+- rank of ``B`` / ``C``: smallest singular value ``<= rtol *`` largest;
+- controllability / observability staircase: the coupling ``B`` against ``rtol ||B_s||``,
+  every later coupling block (rotated rows of ``A``) against ``rtol ||A_s||``;
+- staircase of the inverse: a new row block's input part, after removing the rows that
+  already fixed ``u``, against ``rtol ||B_s||``; a new constraint row, after removing the
+  earlier constraints, against ``rtol max(||A_s||, ||rows||)``;
+- zero at ``s = 0``: an eigenvalue of ``J`` with ``|z| <=`` :data:`ORIGIN_RTOL` ``||A_s||_1``.
+
+:data:`CONTROLLABILITY_RTOL` is the threshold :mod:`mrff.multirate` uses for the same
+staircase (it has no ``rtol`` argument).
 """
 
 from __future__ import annotations
@@ -15,7 +41,142 @@ import scipy.linalg
 
 from mrff.errors import UnsupportedPlantError
 
-__all__ = ["Core", "canonical_core", "check_plant", "svd_core"]
+__all__ = [
+    "CONTROLLABILITY_RTOL",
+    "ORIGIN_RTOL",
+    "Balancing",
+    "Core",
+    "balance",
+    "canonical_core",
+    "check_plant",
+    "svd_core",
+    "uncontrollable_modes",
+]
+
+#: Relative threshold of the controllability staircase used by :mod:`mrff.multirate`.
+CONTROLLABILITY_RTOL = 1e-10
+#: Zeros with ``|z| <= ORIGIN_RTOL ||A_s||_1`` (balanced ``A``) count as zeros at ``s = 0``
+#: (the default ``axis_rtol`` of :func:`mrff.state_trajectory`).
+ORIGIN_RTOL = 1e-8
+#: Most sweeps of the balancing iteration (it stops earlier when no exponent changes).
+_BALANCING_SWEEPS = 100
+#: Canonical method: refuse when ``eps`` times the condition number of the (balanced,
+#: column-equilibrated) controllability matrix exceeds this (condition number ~4.5e7): the
+#: canonical error is then ~1e-9 of x_d or worse where the SVD method keeps ~1e-12 (measured
+#: on modal beams: canonical / svd error ~ cond / 10; a 14-state beam has cond ~1e9).
+_CANONICAL_LOSS = 1e-8
+
+
+@dataclass(frozen=True)
+class Balancing:
+    """A plant scaled by powers of two: ``A_s = D^-1 A D``, ``B_s = D^-1 B D_u``,
+    ``C_s = D_y^-1 C D`` with ``D = diag(2^state)``, ``D_u = diag(2^inputs)``,
+    ``D_y = diag(2^outputs)``, so ``x = D x_s``, ``u = D_u u_s``, ``y = D_y y_s``.
+
+    Attributes
+    ----------
+    A, B, C : ndarray of shapes (n, n), (n, m), (p, n)
+        The balanced matrices.
+    state, inputs, outputs : ndarray of float (integer values), shapes (n,), (m,), (p,)
+        The base-2 exponents of ``D``, ``D_u``, ``D_y``.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    state: np.ndarray
+    inputs: np.ndarray
+    outputs: np.ndarray
+
+    @property
+    def state_scale(self) -> np.ndarray:
+        return np.ldexp(1.0, self.state.astype(int))
+
+    @property
+    def input_scale(self) -> np.ndarray:
+        return np.ldexp(1.0, self.inputs.astype(int))
+
+    @property
+    def output_scale(self) -> np.ndarray:
+        return np.ldexp(1.0, self.outputs.astype(int))
+
+    def scale_D(self, D: np.ndarray) -> np.ndarray:
+        """``D_y^-1 D D_u`` (the feedthrough in balanced units)."""
+        return D * self.input_scale[None, :] / self.output_scale[:, None]
+
+
+def _scaled(A, B, C, state, inputs, outputs):
+    """The matrices scaled by the exponents (exact: powers of two)."""
+    s, u, y = (np.ldexp(1.0, e.astype(int)) for e in (state, inputs, outputs))
+    return (
+        A * (s[None, :] / s[:, None]),
+        B * (u[None, :] / s[:, None]),
+        C * (s[None, :] / y[:, None]),
+    )
+
+
+def _exponent(ratio: np.ndarray) -> np.ndarray:
+    """``round(log2(ratio))`` where ``ratio`` is positive and finite, else 0."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        exponent = np.round(np.log2(ratio))
+    return np.where(np.isfinite(exponent), exponent, 0.0)
+
+
+def balance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Balancing:
+    """Diagonal power-of-two balancing of a plant, in the spirit of SLICOT TB01ID.
+
+    Alternates (i) the input and output scalings that give every column of ``B_s`` and
+    every row of ``C_s`` a largest entry in ``[0.5, 1)`` ... ``[1, 2)``, with (ii) Osborne
+    sweeps over the states that equalize the 1-norm of row ``i`` of ``[A_s, B_s]`` and of
+    column ``i`` of ``[A_s; C_s]`` (diagonal of ``A`` excluded), until no exponent changes.
+    Both steps are equivariant under a diagonal rescaling of states, inputs and outputs,
+    so the balanced plant (and every decision taken on it) is the same, up to powers of
+    two, for any such rescaling of the user's plant: for example, a modal HDD model whose
+    entries span 1e-7 ... 1e17 becomes one with entries of comparable size.
+
+    Parameters
+    ----------
+    A, B, C : ndarray of shapes (n, n), (n, m), (p, n)
+
+    Returns
+    -------
+    Balancing
+    """
+    n, m = B.shape
+    p = C.shape[0]
+    state, inputs, outputs = np.zeros(n), np.zeros(m), np.zeros(p)
+    absA = np.abs(A)
+    np.fill_diagonal(absA, 0.0)
+    absB, absC = np.abs(B), np.abs(C)
+    for _ in range(_BALANCING_SWEEPS):
+        s = np.ldexp(1.0, state.astype(int))
+        # inputs and outputs: largest entry of each column of B_s / row of C_s near 1
+        u, y = np.ldexp(1.0, inputs.astype(int)), np.ldexp(1.0, outputs.astype(int))
+        column_size = np.max(absB / s[:, None], axis=0, initial=0.0) * u
+        row_size = np.max(absC * s[None, :], axis=1, initial=0.0) / y
+        inputs_new = inputs - _exponent(column_size)
+        outputs_new = outputs + _exponent(row_size)
+        changed = bool(np.any(inputs_new != inputs) or np.any(outputs_new != outputs))
+        inputs, outputs = inputs_new, outputs_new
+        u, y = np.ldexp(1.0, inputs.astype(int)), np.ldexp(1.0, outputs.astype(int))
+        Bu = absB * u[None, :]
+        Cy = absC / y[:, None]
+        for i in range(n):  # Gauss-Seidel (Osborne) sweep over the states
+            s = np.ldexp(1.0, state.astype(int))
+            row = (absA[i] @ s) / s[i] + Bu[i].sum() / s[i]
+            column = (absA[:, i] @ (1.0 / s)) * s[i] + (Cy[:, i].sum()) * s[i]
+            if row == 0.0 or column == 0.0:
+                continue
+            with np.errstate(divide="ignore"):
+                log_ratio = float(np.log2(row / column))
+            step = float(np.round(0.5 * log_ratio)) if abs(log_ratio) >= 2.0 else 0.0
+            if step:
+                state[i] += step
+                changed = True
+        if not changed:
+            break
+    As, Bs, Cs = _scaled(A, B, C, state, inputs, outputs)
+    return Balancing(As, Bs, Cs, state, inputs, outputs)
 
 
 @dataclass(frozen=True)
@@ -25,11 +186,13 @@ class Core:
     Attributes
     ----------
     J : ndarray of shape (k, k)
-        Zero dynamics; its eigenvalues are the invariant zeros.
+        Zero dynamics; its eigenvalues are the invariant zeros (``k = 0`` for ``n = m``
+        and for plants without zeros).
     G1 : ndarray of shape (k, m)
     X_slow : ndarray of shape (n, k)
     fast : ndarray of shape (nu, n, m)
-        Coefficients of ``y, y', ..., y^(nu-1)`` in ``x_d`` (the polynomial part).
+        Coefficients of ``y, y', ..., y^(nu-1)`` in ``x_d`` (the polynomial part; for
+        ``n = m`` it is ``fast[0] = C^-1``).
     orders : ndarray of int, shape (m,)
         Per output, the number of its derivatives the polynomial part uses.
     """
@@ -41,15 +204,37 @@ class Core:
     orders: np.ndarray
 
 
-def check_plant(A, B, C, D, *, rtol: float) -> None:
-    """Refuse the plants neither method handles, with a message saying why.
+def _to_user(core: Core, balanced: Balancing) -> Core:
+    """Map a core of the balanced plant back into the user's realization (exact):
+    ``x = D x_s`` and ``y_s = D_y^-1 y``."""
+    state, output = balanced.state_scale, balanced.output_scale
+    return Core(
+        J=core.J,
+        G1=core.G1 / output[None, :],
+        X_slow=state[:, None] * core.X_slow,
+        fast=state[None, :, None] * core.fast / output[None, None, :],
+        orders=core.orders,
+    )
+
+
+def check_plant(A, B, C, D, *, rtol: float) -> Balancing:
+    """Refuse the plants neither method handles, with a message that names the cause.
+
+    The rank, controllability and observability decisions are taken on the balanced
+    plant (:func:`balance`), so they do not depend on the units of states, inputs or
+    outputs.
+
+    Returns
+    -------
+    Balancing
+        The balanced plant (for callers that want to reuse it).
 
     Raises
     ------
     UnsupportedPlantError
-        Non-square plant, direct feedthrough, rank-deficient ``B`` or ``C``, uncontrollable
-        or unobservable modes (an orthogonal staircase form, equivalent to the PBH rank test
-        at every eigenvalue of ``A``, in ``O(n^3)``).
+        Non-square plant, more inputs than states, direct feedthrough, rank-deficient ``B``
+        or ``C``, uncontrollable or unobservable modes (an orthogonal staircase form,
+        equivalent to the PBH rank test at every eigenvalue of ``A``, in ``O(n^3)``).
     """
     n, m = B.shape
     p = C.shape[0]
@@ -58,64 +243,79 @@ def check_plant(A, B, C, D, *, rtol: float) -> None:
             f"plant has {m} inputs and {p} outputs; state_trajectory needs a square plant "
             "(as many inputs as outputs): select outputs or inputs first"
         )
-    if m >= n:
+    if m > n:
         raise UnsupportedPlantError(
-            f"plant has {n} states and {m} inputs; state_trajectory needs more states than "
-            "inputs (m < n), as in the paper's eq. (7)"
+            f"plant has {n} states and {m} inputs; with more inputs than states B cannot have "
+            f"rank {m} (some inputs act on the same states): remove redundant inputs and "
+            "outputs"
         )
     if np.any(D != 0.0):
         raise UnsupportedPlantError(
-            "plant has direct feedthrough (D != 0); state_trajectory needs a strictly proper "
-            "plant (D = 0)"
+            f"plant has direct feedthrough (D != 0, largest |D| = {np.abs(D).max():.3g}); "
+            "state_trajectory needs a strictly proper plant (D = 0), where y_d fixes x_d: "
+            "model the actuator or sensor dynamics that make D nonzero, or subtract D u "
+            "from the measured output"
         )
-    for name, matrix in (("B", B), ("C", C.T)):
+    balanced = balance(A, B, C)
+    for name, matrix, signals in (("B", balanced.B, "inputs"), ("C", balanced.C.T, "outputs")):
         singular_values = np.linalg.svd(matrix, compute_uv=False)
         if singular_values[-1] <= rtol * singular_values[0]:
             raise UnsupportedPlantError(
-                f"{name} is rank deficient (singular values {singular_values}); the method needs "
-                f"rank {name} = {m}: remove redundant {'inputs' if name == 'B' else 'outputs'}"
+                f"{name} is rank deficient (singular values of the balanced {name}: "
+                f"{np.array2string(singular_values, precision=3)}); the method needs rank "
+                f"{name} = {m}: two {signals} act on the same states (or see the same "
+                f"combination of states); remove redundant {signals}"
             )
-    for kind, (state, entry) in (("uncontrollable", (A, B)), ("unobservable", (A.T, C.T))):
-        scale = np.linalg.norm(np.hstack([state, entry]), 2)
-        hidden = _hidden_part(state, entry, rtol * scale)
+    pairs = (("uncontrollable", balanced.A, balanced.B), ("unobservable", balanced.A.T, balanced.C.T))
+    for kind, state, entry in pairs:
+        hidden = uncontrollable_modes(state, entry, rtol=rtol)
         if hidden.size:
-            modes = ", ".join(f"{value:.6g}" for value in _sorted_eigenvalues(hidden))
+            modes = ", ".join(f"{value:.6g}" for value in hidden)
             raise UnsupportedPlantError(
                 f"plant has an {kind} mode at s = {modes}; remove it "
                 "(control.minreal) before computing a state trajectory"
             )
+    return balanced
 
 
-def _hidden_part(A: np.ndarray, B: np.ndarray, tol: float) -> np.ndarray:
-    """The block of ``A`` that ``B`` does not reach, by the orthogonal staircase
-    (controllability Hessenberg) form; empty for a controllable pair.
+def uncontrollable_modes(A: np.ndarray, B: np.ndarray, *, rtol: float) -> np.ndarray:
+    """Eigenvalues of the part of ``A`` that ``B`` does not reach (empty if controllable).
 
-    Each step finds the range of the coupling into the not-yet-reached states (``B``, then
-    the sub-diagonal block of ``A``) by an SVD with the absolute threshold ``tol``, rotates
-    those states by Householder reflectors whose first columns span that range, and splits
-    off the reached ones. When the coupling vanishes, the remaining diagonal block is not
-    reached: its eigenvalues are the uncontrollable modes, those where the PBH matrix
-    ``[A - s I, B]`` loses rank. A step that reaches ``rho`` of ``r`` states costs
-    ``O(rho r^2)`` (reflectors applied, never formed), ``O(n^3)`` in all.
+    Call it with a balanced pair (:func:`balance`). The orthogonal staircase
+    (controllability Hessenberg form): each step finds the range of the coupling into the
+    not-yet-reached states (``B``, then the sub-diagonal block of ``A``) by an SVD,
+    rotates those states by Householder reflectors whose first columns span that range,
+    and splits off the reached ones. When the coupling vanishes, the remaining diagonal
+    block is not reached: its eigenvalues are the uncontrollable modes, those where the PBH
+    matrix ``[A - s I, B]`` loses rank. The first coupling is judged against
+    ``rtol ||B||``, the later ones (rotated rows of ``A``) against ``rtol ||A||``. A step
+    that reaches ``rho`` of ``r`` states costs ``O(rho r^2)``, ``O(n^3)`` in all.
+
+    Returns
+    -------
+    ndarray of complex, sorted by real then imaginary part
     """
     remaining, coupling = A, B
+    tol = rtol * np.linalg.norm(B, 2)
+    tol_A = rtol * np.linalg.norm(A, 2)
     while remaining.shape[0]:
         U, singular_values, _ = np.linalg.svd(coupling, full_matrices=False)
         rank = int(np.count_nonzero(singular_values > tol))
         if rank == 0:
-            return remaining
+            return _sorted_eigenvalues(remaining)
         if rank == remaining.shape[0]:
-            return remaining[:0, :0]
+            break
         reflectors, tau, _, _ = scipy.linalg.lapack.dgeqrf(U[:, :rank])
         work = 64 * remaining.shape[0] + 1
         rotated, _, _ = scipy.linalg.lapack.dormqr(b"L", b"T", reflectors, tau, remaining, work)
         rotated, _, _ = scipy.linalg.lapack.dormqr(b"R", b"N", reflectors, tau, rotated, work)
         remaining, coupling = rotated[rank:, rank:], rotated[rank:, :rank]
-    return remaining
+        tol = tol_A
+    return np.zeros(0, dtype=complex)
 
 
 def _sorted_eigenvalues(matrix: np.ndarray) -> np.ndarray:
-    values = np.linalg.eigvals(matrix)
+    values = np.linalg.eigvals(matrix).astype(complex)
     return values[np.lexsort((values.imag, values.real))]
 
 
@@ -137,85 +337,184 @@ def _not_invertible(detail: str) -> UnsupportedPlantError:
     )
 
 
-def svd_core(A, B, C, *, rtol: float) -> Core:
+def _pad(block: np.ndarray, orders: int) -> np.ndarray:
+    padded = np.zeros((orders, *block.shape[1:]))
+    padded[: block.shape[0]] = block
+    return padded
+
+
+def _combine(first: np.ndarray, second: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two coefficient arrays ``(orders, rows, m)`` padded to a common number of orders."""
+    orders = max(first.shape[0], second.shape[0])
+    return _pad(first, orders), _pad(second, orders)
+
+
+def _left(matrix: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
+    """``matrix @ coefficients[k]`` for every order ``k``."""
+    return np.einsum("rq,kqm->krm", matrix, coefficients)
+
+
+def _shift(coefficients: np.ndarray) -> np.ndarray:
+    """Coefficients of ``z'`` from those of ``z = sum_k Z_k y^(k)``."""
+    return np.concatenate([np.zeros((1, *coefficients.shape[1:])), coefficients])
+
+
+def _dependent_part_vanishes(residual: np.ndarray, parts: tuple, rtol: float) -> bool:
+    """``residual`` (coefficients of ``0 = residual(y)``) is zero up to round-off of the
+    ``parts`` it was computed from, order by order."""
+    for order in range(residual.shape[0]):
+        scale = max(np.abs(part[order]).max(initial=0.0) for part in parts)
+        if np.abs(residual[order]).max(initial=0.0) > 1e3 * rtol * max(scale, 1e-300):
+            return False
+    return True
+
+
+class _Staircase:
+    """The structure algorithm with joint compressions, eqs. (13)-(16) applied repeatedly.
+
+    Two sets of equations in ``x``, ``u`` and output derivatives are kept:
+
+    - constraints ``S x = Y(y)`` with orthonormal rows ``S``;
+    - input rows ``F_x x + F_u u = F(y)`` with orthonormal rows ``F_u``.
+
+    The newest constraint rows ``H x = Z(y)`` are differentiated, ``H A x + H B u = Z'``.
+    The part of ``H B`` in the row space of ``F_u`` is removed with the input rows
+    already found (a joint compression: new rows together with the rows that already fix
+    ``u``, so no pivot is ever divided by unchecked); the SVD of the rest gives new input
+    rows (singular values ``> rtol ||B||``) and rows free of ``u``. Those are compressed
+    jointly against ``S``: the part outside ``range S^T`` gives new constraints
+    (singular values ``> rtol max(||A||, ||rows||)``); a part inside must be an identity
+    between output derivatives that holds for every ``y`` (it is dropped), else the
+    outputs are differentially dependent and the plant is not invertible. The algorithm
+    ends when no new constraint appears; ``u`` must then be fixed (``F_u`` square).
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, rtol: float):
+        n, m = B.shape
+        self.A, self.B, self.rtol = A, B, rtol
+        self.norm_A = np.linalg.norm(A, 2)
+        self.norm_B = np.linalg.norm(B, 2)
+        U, singular_values, Vt = np.linalg.svd(C, full_matrices=False)
+        if singular_values[-1] <= rtol * singular_values[0]:
+            raise _not_invertible("C is rank deficient")
+        first = np.zeros((1, m, m))
+        first[0] = U.T / singular_values[:, None]  # Vt x = S^-1 U^T y
+        self.S, self.Y = Vt, first
+        self.F_x, self.F_u, self.F = np.zeros((0, n)), np.zeros((0, m)), np.zeros((1, 0, m))
+        pending, coefficients = Vt, first
+        for _ in range(n + 1):
+            if pending.shape[0] == 0:
+                break
+            pending, coefficients = self._step(pending, coefficients)
+        else:
+            raise _not_invertible("the staircase did not terminate")
+        if self.F_u.shape[0] != m:
+            raise _not_invertible(
+                f"only {self.F_u.shape[0]} of {m} input directions are fixed by output "
+                "derivatives"
+            )
+
+    def _step(self, H: np.ndarray, Z: np.ndarray):
+        rows_x, rows_u, rhs = H @ self.A, H @ self.B, _shift(Z)
+        # remove the input directions that the earlier input rows already fix
+        K = rows_u @ self.F_u.T
+        rhs, fixed = _combine(rhs, _left(K, self.F))
+        rows_x, rows_u, rhs = rows_x - K @ self.F_x, rows_u - K @ self.F_u, rhs - fixed
+        U, singular_values, Wt = np.linalg.svd(rows_u)
+        rank = int(np.count_nonzero(singular_values > self.rtol * self.norm_B))
+        rows_x, rhs = U.T @ rows_x, _clean(_left(U.T, rhs), self.rtol)
+        scale = 1.0 / singular_values[:rank]
+        F, new = _combine(self.F, rhs[:, :rank] * scale[None, :, None])
+        self.F = np.concatenate([F, new], axis=1)
+        self.F_x = np.vstack([self.F_x, rows_x[:rank] * scale[:, None]])
+        self.F_u = np.vstack([self.F_u, Wt[:rank]])
+        return self._new_constraints(rows_x[rank:], rhs[:, rank:])
+
+    def _new_constraints(self, rows: np.ndarray, rhs: np.ndarray):
+        n = self.A.shape[0]
+        if rows.shape[0] == 0:
+            return rows, rhs
+        # the part of the rows inside range S^T is fixed already
+        P = rows @ self.S.T
+        rhs, known = _combine(rhs, _left(P, self.Y))
+        outside, rhs_outside = rows - P @ self.S, rhs - known
+        U, singular_values, Vt = np.linalg.svd(outside)
+        scale = max(self.norm_A, np.linalg.norm(rows, 2))
+        rank = int(np.count_nonzero(singular_values > self.rtol * scale))
+        rhs_rotated = _left(U.T, rhs_outside)
+        if not _dependent_part_vanishes(rhs_rotated[:, rank:], (rhs, known), self.rtol):
+            raise _not_invertible(
+                "a combination of output derivatives is identically zero: the outputs are "
+                "not independent"
+            )
+        if rank == 0:
+            return np.zeros((0, n)), rhs[:, :0]
+        new_rows = Vt[:rank]
+        new_rhs = _clean(rhs_rotated[:, :rank] / singular_values[None, :rank, None], self.rtol)
+        Y, new = _combine(self.Y, new_rhs)
+        self.S, self.Y = np.vstack([self.S, new_rows]), np.concatenate([Y, new], axis=1)
+        return new_rows, new_rhs
+
+
+def svd_core(A, B, C, *, rtol: float, refuse_zero_at_origin: bool = True) -> Core:
     """The paper's MIMO method, eqs. (7)-(19), by an orthogonal deflation of the pencil.
 
     Eq. (16) pairs the output equation with the state equations that the input does not
     reach (the rows of ``U^T`` orthogonal to ``range B``, eq. 13). Applied repeatedly this
-    is a staircase deflation of the pencil's infinite eigenvalues (the structure algorithm):
-    rows ``H x = sum_k Z_k y^(k)`` (orthonormal ``H``) are differentiated,
-    ``H x' = H A x + H B u``; the SVD of ``H B`` (eq. 7 for the current rows) splits them
-    into rows that fix ``u`` and rows ``(H A) x = sum_k Z_k y^(k+1)`` free of ``u``, which
-    are new constraints, until ``u`` is fixed. Every rank decision is an SVD of a
-    well-scaled matrix, so infinite eigenvalues of any index are found exactly (QZ would
-    give them only to ``eps^(1/index)``).
+    is a staircase deflation of the pencil's infinite eigenvalues (the structure algorithm,
+    :class:`_Staircase`), done on the balanced plant (:func:`balance`) and with joint
+    compressions, so it handles every invertible square plant, decouplable or not
+    (``det(C B) = 0`` with ``det G(s) != 0``), and ``n = m`` (then ``x_d = C^-1 y_d``).
+    Every rank decision is an SVD of a well-scaled matrix, so infinite eigenvalues of any
+    index are found exactly (QZ would give them only to ``eps^(1/index)``).
 
     The constraints ``S x = sum_k Y_k y^(k)`` fix ``x`` up to ``ker S``; on ``ker S`` the
     state follows the zero dynamics, whose eigenvalues are the invariant zeros (the finite
-    eigenvalues of the pencil).
+    eigenvalues of the pencil). The core is mapped back into the user's realization exactly.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        If the transfer matrix is not invertible, or (``refuse_zero_at_origin``) the plant
+        has an invariant zero at ``s = 0``.
     """
-    n, m = B.shape
-    norm_B = np.linalg.norm(B, 2)
-    Q, R = np.linalg.qr(C.T)  # C = R^T Q^T: orthonormal rows H = Q^T, H x = R^-T y
-    H = Q.T
-    Z = np.zeros((1, m, m))
-    Z[0] = scipy.linalg.solve_triangular(R, np.eye(m), trans="T")
-    constraints, constraint_coefficients = [], []
-    finished_C, finished_D, finished_V = [], [], []
-    for _ in range(n + 1):
-        constraints.append(H)
-        constraint_coefficients.append(Z)
-        Um, singular_values, _ = np.linalg.svd(H @ B)
-        rank = int(np.count_nonzero(singular_values > rtol * norm_B))
-        H = Um.T @ H
-        Z = _clean(np.einsum("qr,krm->kqm", Um.T, Z), rtol)
-        shifted = np.concatenate([np.zeros((1, *Z.shape[1:])), Z])  # coefficients of z'
-        finished_C.append(H[:rank] @ A)
-        finished_D.append(H[:rank] @ B)
-        finished_V.append(shifted[:, :rank])
-        if rank == H.shape[0]:
-            break
-        # the rows free of u: new constraints (H_bot A) x = sum_k Z_bot[k] y^(k+1)
-        new_rows = H[rank:] @ A
-        Q, R = np.linalg.qr(new_rows.T)
-        if np.abs(np.diag(R)).min(initial=np.inf) <= rtol * np.linalg.norm(A, 2):
-            raise _not_invertible("a combination of output derivatives is identically zero")
-        H = Q.T
-        Z = _clean(
-            np.einsum(
-                "rq,kqm->krm",
-                scipy.linalg.solve_triangular(R, np.eye(R.shape[0]), trans="T"),
-                shifted[:, rank:],
-            ),
-            rtol,
+    balanced = balance(A, B, C)
+    core = _balanced_svd_core(balanced.A, balanced.B, balanced.C, rtol)
+    if refuse_zero_at_origin and core.J.size:
+        _refuse_zero_at_origin(core.J, balanced.A)
+    return _to_user(core, balanced)
+
+
+def _refuse_zero_at_origin(J: np.ndarray, A: np.ndarray) -> None:
+    zeros = np.linalg.eigvals(J)
+    at_origin = np.abs(zeros) <= ORIGIN_RTOL * np.linalg.norm(A, 1)
+    if np.any(at_origin):
+        raise UnsupportedPlantError(
+            f"plant has an invariant zero at s = 0 (on the imaginary axis; |z| = "
+            f"{np.abs(zeros[at_origin]).max():.3g}): a causal inverse exists, but it "
+            "integrates y_d, so x_d would need the integral of the reference and would not "
+            "settle at a steady state (the zero dynamics J is singular); mrff refuses it: "
+            "track the derivative of that output instead (e.g. velocity for a plant that "
+            "measures a rate), or remove the zero by choosing another output"
         )
-    else:
-        raise _not_invertible("the input is never fixed by output derivatives")
-    Cbar = np.vstack(finished_C)
-    Dbar = np.vstack(finished_D)
-    if Dbar.shape[0] != m:
-        raise _not_invertible(f"only {Dbar.shape[0]} of {m} inputs are fixed")
-    orders = max(block.shape[0] for block in finished_V)
-    V = np.concatenate([_pad(block, orders) for block in finished_V], axis=1)
-    S = np.vstack(constraints)
-    Y = np.concatenate([_pad(block, orders) for block in constraint_coefficients], axis=1)
+
+
+def _balanced_svd_core(A, B, C, rtol: float) -> Core:
+    n, m = B.shape
+    stairs = _Staircase(A, B, C, rtol)
+    S, F_x, F_u = stairs.S, stairs.F_x, stairs.F_u
+    Y, V = _combine(stairs.Y, stairs.F)
     if S.shape[0] > n:
         raise _not_invertible("more output constraints than states")
-    # x = N eta + Qs Rs^-T sum_k Y_k y^(k), with N an orthonormal basis of ker S
-    Qfull, Rs = np.linalg.qr(S.T, mode="complete")
-    constrained = S.shape[0]
-    if constrained and np.abs(np.diag(Rs[:constrained])).min() <= rtol * np.linalg.norm(S, 2):
-        raise _not_invertible("the output constraints are dependent")
-    Qs, N = Qfull[:, :constrained], Qfull[:, constrained:]
-    W = np.einsum("nc,kcm->knm", Qs, _solve_lower(Rs[:constrained].T, Y))
-    # u = Dbar^-1 (-Cbar x + sum_k V_k y^(k)); the zero dynamics eta' = N^T (A x + B u)
-    lu = scipy.linalg.lu_factor(Dbar)
-    closed = A - B @ scipy.linalg.lu_solve(lu, Cbar)
+    # x = N eta + S^T Y(y), with N an orthonormal basis of ker S (S has orthonormal rows)
+    Qfull, _ = np.linalg.qr(S.T, mode="complete")
+    N = Qfull[:, S.shape[0] :]
+    W = np.einsum("nc,kcm->knm", S.T, Y)
+    # u = F_u^T (F(y) - F_x x) (F_u orthogonal); the zero dynamics eta' = N^T (A x + B u)
+    closed = A - B @ (F_u.T @ F_x)
     J = N.T @ closed @ N
-    input_map = N.T @ B
-    G = np.einsum("kn,jnm->jkm", N.T @ closed, W) + np.einsum(
-        "kp,jpm->jkm", input_map, np.array([scipy.linalg.lu_solve(lu, block) for block in V])
-    )
+    input_map = N.T @ B @ F_u.T
+    G = np.einsum("kn,jnm->jkm", N.T @ closed, W) + np.einsum("kp,jpm->jkm", input_map, V)
     # eta = zeta + sum_k L_k y^(k) removes the derivative inputs:
     # L_{K-1} = G_K, L_{k-1} = G_k + J L_k, and zeta' = J zeta + (G_0 + J L_0) y
     count = G.shape[0]
@@ -226,26 +525,13 @@ def svd_core(A, B, C, *, rtol: float) -> Core:
     fast = W.copy()
     fast[: L.shape[0]] += np.einsum("nk,jkm->jnm", N, L)
     fast = _clean(fast, rtol)
+    last = max(int(np.max(np.nonzero(np.any(fast != 0.0, axis=(1, 2)))[0], initial=0)) + 1, 1)
+    fast = fast[:last]
     used = np.nonzero(np.any(fast != 0.0, axis=1))
     derivative_orders = np.zeros(m, dtype=int)
     for order, output in zip(*used, strict=True):
         derivative_orders[output] = max(derivative_orders[output], order + 1)
     return Core(J=J, G1=G1, X_slow=N, fast=fast, orders=derivative_orders)
-
-
-def _pad(block: np.ndarray, orders: int) -> np.ndarray:
-    padded = np.zeros((orders, *block.shape[1:]))
-    padded[: block.shape[0]] = block
-    return padded
-
-
-def _solve_lower(lower: np.ndarray, blocks: np.ndarray) -> np.ndarray:
-    """``lower^-1 blocks[k]`` for every k (triangular solves, no inverse)."""
-    if lower.size == 0:
-        return np.zeros((blocks.shape[0], 0, blocks.shape[2]))
-    stacked = np.concatenate(list(blocks), axis=1)
-    solved = scipy.linalg.solve_triangular(lower, stacked, lower=True)
-    return np.stack(np.split(solved, blocks.shape[0], axis=1))
 
 
 def canonical_core(A, B, C, *, zero_count: int) -> Core:
@@ -255,27 +541,66 @@ def canonical_core(A, B, C, *, zero_count: int) -> Core:
     ``b(d/dt) x_1 = y`` (eq. 4, a filter ``1 / B(s)``). With ``r = deg b`` (the number of
     finite zeros) and ``z = (x_1, ..., x_1^(r-1))``, ``z' = J_b z + e_r y / b_r`` (the
     companion matrix of ``b``), and ``x_1^(j) = e_1^T z^(j)`` gives every canonical state
-    from ``z`` and ``y, ..., y^(n-r-1)``. The canonical form is mapped into the user's one
-    by ``T = W_c,user W_c,canon^-1`` (controllability matrices), computed with a solve.
+    from ``z`` and ``y, ..., y^(n-r-1)``. The canonical form is mapped into the (balanced)
+    user's one by ``T = W_c,user W_c,canon^-1`` (controllability matrices), computed with a
+    solve, then back into the user's units exactly.
+
+    The controllability matrices are Krylov matrices: their condition numbers grow
+    geometrically with ``n``, and so does the error of this method. It refuses (and names
+    ``method="svd"``) when ``eps`` times their condition numbers exceeds
+    :data:`_CANONICAL_LOSS`, i.e. where it would lose digits the SVD method keeps.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        If the canonical form would lose digits.
     """
+    balanced = balance(A, B, C)
+    core = _balanced_canonical_core(balanced.A, balanced.B, balanced.C, zero_count)
+    return _to_user(core, balanced)
+
+
+def _controllability_matrix(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     n = A.shape[0]
-    b = B[:, 0]
-    W_user = np.empty((n, n))
+    W = np.empty((n, n + 1))
     column = b.copy()
-    for j in range(n):
-        W_user[:, j] = column
+    for j in range(n + 1):
+        W[:, j] = column
         column = A @ column
+    return W
+
+
+def _equilibrated_condition(matrix: np.ndarray) -> float:
+    """2-norm condition number after scaling the columns to unit length (the solves with
+    a Krylov matrix do not depend on its column scaling, only on this)."""
+    lengths = np.linalg.norm(matrix, axis=0)
+    if np.any(lengths == 0.0):
+        return np.inf
+    return float(np.linalg.cond(matrix / lengths[None, :]))
+
+
+def _balanced_canonical_core(A, B, C, zero_count: int) -> Core:
+    n = A.shape[0]
+    krylov = _controllability_matrix(A, B[:, 0])
+    W_user, column = krylov[:, :n], krylov[:, n]
     # A^n b = -sum a_i A^i b: the characteristic polynomial from the controllability matrix
     a = -np.linalg.solve(W_user, column)
     A_canon = np.zeros((n, n))
     A_canon[np.arange(n - 1), np.arange(1, n)] = 1.0
     A_canon[-1] = -a
-    W_canon = np.empty((n, n))
-    column = np.zeros(n)
-    column[-1] = 1.0
-    for j in range(n):
-        W_canon[:, j] = column
-        column = A_canon @ column
+    W_canon = _controllability_matrix(A_canon, np.eye(n)[-1])[:, :n]
+    # the error of a, T and the core grows like eps cond(W_user) (measured on modal beams,
+    # n = 4..14: canonical / svd residual ~ cond / 10); W_canon's condition number is not
+    # informative (its columns carry the characteristic polynomial's coefficients)
+    loss = np.finfo(float).eps * _equilibrated_condition(W_user)
+    if not loss <= _CANONICAL_LOSS:
+        raise UnsupportedPlantError(
+            "method='canonical' would lose digits on this plant: its controllability "
+            f"matrix has condition number {loss / np.finfo(float).eps:.2g} (balanced, "
+            "columns equilibrated), so "
+            f"the canonical form is accurate to only ~{loss:.0e}; use method='svd' (the "
+            "default), which works with orthogonal transformations"
+        )
     # T W_canon = W_user, solved as W_canon^T T^T = W_user^T
     T = np.linalg.solve(W_canon.T, W_user.T).T
     numerator = (C @ T)[0]  # eq. (3): [b_0, ..., b_r, 0, ..., 0]
