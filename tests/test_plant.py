@@ -227,18 +227,37 @@ class TestInvariantZeros:
     @pytest.mark.parametrize(("p", "m"), [(3, 2), (2, 3)])
     def test_nonsquare_decoupling_zero(self, p, m):
         # A mode that no output sees (p > m) or no input moves (p < m) is an invariant zero.
+        # The truth is computed independently: the exact rational Rosenbrock matrix (sympy)
+        # drops below its normal rank n + min(m, p) exactly at s = -5. (slycot's AB08ND
+        # misses this zero on some CPUs, so it is not the reference here.)
+        sympy = pytest.importorskip("sympy")
         rng = np.random.default_rng(7)
         A = np.diag([-1.0, -2.0, -3.0, -5.0])
-        B = rng.standard_normal((4, m))
-        C = rng.standard_normal((p, 4))
+        B = np.round(rng.standard_normal((4, m)), 3)
+        C = np.round(rng.standard_normal((p, 4)), 3)
         if p > m:
             C[:, 3] = 0.0
         else:
             B[3, :] = 0.0
+        s = sympy.Symbol("s")
+        exact = [sympy.Matrix(M.tolist()).applyfunc(sympy.nsimplify) for M in (A, B, C)]
+        rosenbrock = sympy.Matrix(
+            sympy.BlockMatrix([[exact[0] - s * sympy.eye(4), exact[1]], [exact[2], sympy.zeros(p, m)]])
+        )
+        # the zeros are the roots of the gcd of the maximal (order n + min(m, p)) minors
+        size = 4 + min(m, p)
+        wide = rosenbrock if rosenbrock.shape[0] == size else rosenbrock.T
+        minors = []
+        for dropped in range(wide.shape[1]):
+            keep = [j for j in range(wide.shape[1]) if j != dropped]
+            minors.append(sympy.expand(wide[:, keep].det(method="berkowitz")))
+        divisor = sympy.Poly(minors[0], s)
+        for minor in minors[1:]:
+            divisor = sympy.gcd(divisor, sympy.Poly(minor, s))
+        assert divisor.degree() >= 0 and any(minors)  # full normal rank
+        truth = [complex(root) for root in sympy.Poly(divisor, s).all_roots()]
         zeros = mrff.invariant_zeros((A, B, C))
-        np.testing.assert_allclose(zeros, [-5.0], rtol=1e-8)
-        pytest.importorskip("slycot")
-        assert_same_roots(zeros, control.ss(A, B, C, 0).zeros(), rtol=1e-8)
+        assert_same_roots(zeros, truth, rtol=1e-8)
 
     def test_degenerate_plant_refused(self):
         B = np.array([[1.0, 1.0], [1.0, 1.0]])

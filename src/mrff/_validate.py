@@ -68,3 +68,11 @@ def read_only(array: np.ndarray) -> np.ndarray:
     copy = np.array(array, copy=True)
     copy.setflags(write=False)
     return copy
+
+
+def relative_tolerance(value, name: str) -> float:
+    """Return ``value`` as a float in ``(0, 1)`` (a relative tolerance)."""
+    number = positive_scalar(value, name)
+    if number >= 1.0:
+        raise ParameterError(f"{name} must be a relative tolerance in (0, 1), got {number}")
+    return number

@@ -22,6 +22,7 @@ divide ``N``) raises :class:`~mrff.errors.FrameError`.
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ import control
 import numpy as np
 import scipy.linalg
 
+from mrff._descriptor import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
 from mrff._validate import finite_array, finite_scalar, positive_scalar, read_only
 from mrff.errors import (
     DimensionError,
@@ -42,7 +44,7 @@ from mrff.errors import (
     RealizationMismatchError,
     UnsupportedPlantError,
 )
-from mrff.plant import as_plant, plant_matrices, same_realization, zoh_matrices
+from mrff.plant import as_plant, check_period, plant_matrices, same_realization, zoh_matrices
 from mrff.signal import FeedforwardSignal, sample_index
 
 __all__ = [
@@ -184,16 +186,14 @@ def _krylov(A: np.ndarray, B: np.ndarray) -> list[np.ndarray]:
     ``V_l[:, :k]`` spans ``{b_l, A b_l, ..., A^(k-1) b_l}`` for every ``k`` up to the
     dimension where the sequence becomes dependent (fewer than ``n`` columns then).
 
-    Raw powers ``A^k b_l`` are useless numerically (they all turn towards the fastest
-    mode), so the basis is built by Arnoldi with re-orthogonalization, after a diagonal
-    balancing of ``A`` (a similarity, which changes neither independence nor the spans'
-    dimensions, and removes the effect of the states' physical units).
+    Call it with the balanced pair (:func:`mrff._descriptor.balance`: a diagonal
+    similarity, which changes neither independence nor the spans' dimensions, and removes
+    the effect of the states' physical units). Raw powers ``A^k b_l`` are useless
+    numerically (they all turn towards the fastest mode), so the basis is built by Arnoldi
+    with re-orthogonalization.
     """
-    balanced, scaling = scipy.linalg.matrix_balance(A, permute=False, separate=True)
-    scale = scaling[0]
-    B = B / scale[:, None]
     n, m = B.shape
-    norm = max(np.linalg.norm(balanced, 2), 1e-300)
+    norm = max(np.linalg.norm(A, 2), 1e-300)
     tol = _INDEPENDENCE_FACTOR * n * np.finfo(float).eps
     result = []
     for l in range(m):
@@ -203,7 +203,7 @@ def _krylov(A: np.ndarray, B: np.ndarray) -> list[np.ndarray]:
             continue
         basis = [B[:, l] / length]
         for _ in range(n - 1):
-            w = balanced @ basis[-1]
+            w = A @ basis[-1]
             V = np.column_stack(basis)
             for _ in range(2):  # twice is enough (Kahan-Parlett)
                 w = w - V @ (V.T @ w)
@@ -236,6 +236,24 @@ def _invertible(condition_number: float, n: int) -> bool:
     return condition_number * n * np.finfo(float).eps < 1e-2
 
 
+def _equilibration(lifted_B: np.ndarray, balanced: Balancing) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column scalings (powers of two) of the lifted ``B``: rows by the balancing
+    of the states (``D^-1``), columns to a largest entry near 1. ``cond`` of the scaled
+    matrix does not depend on the units of the states or inputs, so admissibility
+    (:func:`_invertible`) is decided on it, and eq. (44) is solved with it."""
+    rows = 1.0 / balanced.state_scale
+    scaled = lifted_B * rows[:, None]
+    largest = np.abs(scaled).max(axis=0)
+    with np.errstate(divide="ignore"):
+        exponents = np.where(largest > 0.0, -np.round(np.log2(np.where(largest > 0, largest, 1.0))), 0.0)
+    return rows, np.ldexp(1.0, exponents.astype(int))
+
+
+def _balanced_condition(lifted_B: np.ndarray, balanced: Balancing) -> float:
+    rows, columns = _equilibration(lifted_B, balanced)
+    return _condition(lifted_B * rows[:, None] * columns[None, :])
+
+
 def _hold_rule_compositions(n: int, m: int, frame: int):
     """Every ``(sigma_1, ..., sigma_m)`` summing to ``n`` with ``max sigma_l = frame`` and
     each nonzero ``sigma_l`` a divisor of ``frame`` (the hold rule), in lexicographic order.
@@ -255,18 +273,33 @@ def _hold_rule_compositions(n: int, m: int, frame: int):
     yield from extend((), n, m)
 
 
-def _frame_batches(n: int, m: int):
-    """Index choices that satisfy eq. (41) and the hold rule, one batch per frame length
-    ``N``, shortest frames first.
+def _composition_count(n: int, m: int, frame: int) -> int:
+    """How many tuples :func:`_hold_rule_compositions` yields, counted without generating
+    them (dynamic programming over the sum): tuples of ``m`` allowed values summing to
+    ``n``, minus those that never reach ``frame``."""
+    allowed = [0] + [d for d in range(1, frame + 1) if frame % d == 0]
+
+    def count(values: list[int]) -> int:
+        ways = [1] + [0] * n  # ways[s]: tuples so far with sum s
+        for _ in range(m):
+            ways = [sum(ways[s - v] for v in values if v <= s) for s in range(n + 1)]
+        return ways[n]
+
+    return count(allowed) - count(allowed[:-1])
+
+
+def _frame_lengths(n: int, m: int):
+    """``(N, count)`` of the frame lengths whose hold-rule set is not empty, shortest first.
 
     Choices breaking the hold rule cannot be built, so they are never generated: this keeps
     the enumeration small (for the stage, 5 of 5; for n = 12, m = 6, a few hundred instead of
-    the 6188 compositions).
+    the 6188 compositions). The counts come before any tuple is generated, so a budget
+    check never materializes a huge set (n = 40, m = 20 has millions per frame length).
     """
     for frame in range(-(-n // m), n + 1):
-        batch = list(_hold_rule_compositions(n, m, frame))
-        if batch:
-            yield batch
+        count = _composition_count(n, m, frame)
+        if count:
+            yield frame, count
 
 
 def _candidate_budget(n: int) -> int:
@@ -326,27 +359,31 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
     """
     continuous = as_plant(plant)
     T_u = positive_scalar(T_u, "T_u", unit="s")
-    A, B, _, _ = plant_matrices(continuous)
+    A, B, C, _ = plant_matrices(continuous)
     n, m = B.shape
-    _check_controllable(A, B)
+    balanced = balance(A, B, C)
+    _check_controllable(balanced)
+    check_period(balanced.A, T_u, "T_u")
     lifter = _Lifter(A, B, T_u)
-    krylov = _krylov(A, B)
+    krylov = _krylov(balanced.A, balanced.B)
     choices = []
     budget, evaluated = _candidate_budget(n), 0
-    for batch in _frame_batches(n, m):
+    limit = 8 * budget
+    for frame, count in _frame_lengths(n, m):
         uses_every_input = any(0 not in choice.indices for choice in choices)
-        if evaluated and evaluated + len(batch) > budget and uses_every_input:
+        if evaluated and evaluated + count > budget and uses_every_input:
             break  # over budget, and a choice that uses every input exists already
-        if evaluated > 8 * budget:
+        if evaluated >= limit:
             break
-        evaluated += len(batch)
+        batch = itertools.islice(_hold_rule_compositions(n, m, frame), limit - evaluated)
+        evaluated += min(count, limit - evaluated)
         for indices in batch:
             lengths = _hold_lengths(indices)
             if not _independent(krylov, indices):
                 continue
-            condition_number = _condition(lifter.lifted_B(indices, lengths))
-            if _invertible(condition_number, n):
-                choices.append(IndexChoice(indices, condition_number, max(indices)))
+            lifted_B = lifter.lifted_B(indices, lengths)
+            if _invertible(_balanced_condition(lifted_B, balanced), n):
+                choices.append(IndexChoice(indices, _condition(lifted_B), max(indices)))
     # choices that use every input first: an unused input leaves the others to move the
     # state alone, and their sub-interval inputs then cancel each other
     # (INPUT_AMPLIFICATION_THRESHOLD) with orders of magnitude more intersample motion
@@ -356,23 +393,37 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
             "no choice of controllability indices gives an invertible lifted B at "
             f"T_u = {T_u:g} s; the plant may be (numerically) uncontrollable or T_u may hit "
             "a pathological sampling period (try a longer T_u, the balanced realization, or "
-            "explicit indices)"
+            f"explicit indices){_time_scale_hint(balanced.A, T_u)}"
         )
     return choices
 
 
-def _check_controllable(A: np.ndarray, B: np.ndarray) -> None:
-    """PBH test at each eigenvalue: ``[A - lambda I, B]`` must have full row rank."""
-    n = A.shape[0]
-    scale = max(np.linalg.norm(A, 2), np.linalg.norm(B, 2), 1e-300)
-    for eigenvalue in np.linalg.eigvals(A):
-        pencil = np.hstack([A - eigenvalue * np.eye(n), B])
-        smallest = np.linalg.svd(pencil, compute_uv=False)[-1]
-        if smallest <= 1e-12 * (scale + abs(eigenvalue)):
-            raise UnsupportedPlantError(
-                f"plant is not controllable: the mode at s = {eigenvalue:.6g} cannot be moved "
-                "by any input (PBH test); remove it (control.minreal) or add an actuator"
-            )
+def _time_scale_hint(A: np.ndarray, T_u: float) -> str:
+    """A note when ``T_u`` is far from the plant's time scales (``1 / ||A_s||``)."""
+    product = T_u * np.linalg.norm(A, 1)
+    if 0.0 < product < 1e-6:
+        return (
+            f"; T_u = {T_u:g} s is far below the plant's time scales (T_u ||A|| = "
+            f"{product:.2g}, balanced): the lifted columns coincide, choose T_u nearer "
+            f"1 / ||A|| = {1.0 / np.linalg.norm(A, 1):.3g} s"
+        )
+    return ""
+
+
+def _check_controllable(balanced: Balancing) -> None:
+    """Controllability of the balanced pair by the orthogonal staircase
+    (:func:`mrff._descriptor.uncontrollable_modes`), with thresholds relative to the
+    balanced norms (:data:`mrff._descriptor.CONTROLLABILITY_RTOL`): one test in
+    ``O(n^3)``, independent of the states' units. How close to uncontrollable the plant
+    is, is then judged by the lifted B's condition number."""
+    hidden = uncontrollable_modes(balanced.A, balanced.B, rtol=CONTROLLABILITY_RTOL)
+    if hidden.size:
+        modes = ", ".join(f"{value:.6g}" for value in hidden)
+        raise UnsupportedPlantError(
+            f"plant is not controllable: the mode at s = {modes} cannot be moved by any input "
+            "(staircase form of the balanced plant); remove it (control.minreal) or add an "
+            "actuator"
+        )
 
 
 # ---- the design --------------------------------------------------------------------------
@@ -436,13 +487,16 @@ class MultirateFeedforward:
     B: np.ndarray = field(repr=False)
     condition_number: float
     _lu: tuple = field(repr=False, compare=False)
+    _row_scale: np.ndarray = field(repr=False, compare=False)
+    _column_scale: np.ndarray = field(repr=False, compare=False)
     _slots: np.ndarray = field(repr=False, compare=False)
 
     def __init__(self, plant, *, T_u: float, indices=None):
         continuous = as_plant(plant)
         T_u = positive_scalar(T_u, "T_u", unit="s")
-        A_c, B_c, _, _ = plant_matrices(continuous)
+        A_c, B_c, C_c, _ = plant_matrices(continuous)
         n, m = B_c.shape
+        balanced = balance(A_c, B_c, C_c)
         if indices is None:
             indices = admissible_indices(continuous, T_u=T_u)[0].indices
         else:
@@ -455,8 +509,9 @@ class MultirateFeedforward:
                     f"T_f / sigma_l is not a whole number of T_u for sigma_l in "
                     f"{[s for s in indices if s and N % s]}; choose indices that divide N"
                 )
-            _check_controllable(A_c, B_c)
-            if not _independent(_krylov(A_c, B_c), indices):
+            _check_controllable(balanced)
+            check_period(balanced.A, T_u, "T_u")
+            if not _independent(_krylov(balanced.A, balanced.B), indices):
                 raise InadmissibleIndicesError(
                     f"indices {indices}: the vectors A^k b_l, k < sigma_l, are linearly "
                     "dependent, eq. (40); see mrff.admissible_indices for the valid choices"
@@ -466,10 +521,13 @@ class MultirateFeedforward:
         lifter = _Lifter(A_c, B_c, T_u)
         lifted_B = lifter.lifted_B(indices, lengths)
         condition_number = _condition(lifted_B)
-        if not _invertible(condition_number, n):
+        rows, columns = _equilibration(lifted_B, balanced)
+        equilibrated = lifted_B * rows[:, None] * columns[None, :]
+        if not _invertible(_condition(equilibrated), n):
             raise InadmissibleIndicesError(
                 f"indices {indices}: the lifted B is numerically singular (condition number "
-                f"{condition_number:.3g}); see mrff.admissible_indices for the valid choices"
+                f"{_condition(equilibrated):.3g} after balancing); see mrff.admissible_indices "
+                f"for the valid choices{_time_scale_hint(balanced.A, T_u)}"
             )
         lifted_A = scipy.linalg.expm(A_c * (N * T_u))
         if condition_number > ILL_CONDITIONED_THRESHOLD:
@@ -494,7 +552,10 @@ class MultirateFeedforward:
         object.__setattr__(self, "A", read_only(lifted_A))
         object.__setattr__(self, "B", read_only(lifted_B))
         object.__setattr__(self, "condition_number", condition_number)
-        object.__setattr__(self, "_lu", scipy.linalg.lu_factor(lifted_B))
+        # eq. (44) is solved with the equilibrated B: (D^-1 B E) (E^-1 u) = D^-1 r
+        object.__setattr__(self, "_lu", scipy.linalg.lu_factor(equilibrated))
+        object.__setattr__(self, "_row_scale", read_only(rows))
+        object.__setattr__(self, "_column_scale", read_only(columns))
         object.__setattr__(self, "_slots", read_only(slots))
 
     # ---- derived quantities ------------------------------------------------------------
@@ -693,7 +754,8 @@ class MultirateFeedforward:
         # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve (x_d is finite)
         right = desired[1:] - desired[:-1] @ self.A.T
         right[0] = desired[1]  # rest start: the plant is at x = 0 at the first frame
-        lifted = scipy.linalg.lu_solve(self._lu, right.T, check_finite=False).T
+        scaled = scipy.linalg.lu_solve(self._lu, (right * self._row_scale[None, :]).T, check_finite=False)
+        lifted = scaled.T * self._column_scale[None, :]
         self._warn_if_inputs_cancel(lifted, desired)
         return self._unlift(lifted, start=float(instants[0]))
 

@@ -15,18 +15,22 @@ import numpy as np
 import scipy.linalg
 import scipy.signal
 
-from mrff._validate import finite_array, positive_scalar, read_only
+from mrff._validate import finite_array, positive_scalar, read_only, relative_tolerance
 from mrff.errors import (
     ContinuousTimeError,
     DimensionError,
     MRFFTypeError,
+    NonFiniteError,
+    ParameterError,
     UnsupportedPlantError,
 )
 
 __all__ = [
+    "MAX_PERIOD_NORM",
     "BalancedRealization",
     "as_plant",
     "balanced_realization",
+    "check_period",
     "invariant_zeros",
     "plant_matrices",
     "same_realization",
@@ -37,16 +41,40 @@ __all__ = [
 
 _SIGNAL_KINDS = {"u": "inputs", "y": "outputs", "x": "states"}
 
+#: Largest ``T ||A||_1`` (``A`` balanced, :func:`mrff._descriptor.balance`) a ZOH
+#: discretization accepts. Beyond it the period is far outside the plant's time scales:
+#: ``expm`` needs more than ~27 squarings, a stable plant's ``expm(A T)`` is zero to
+#: round-off, an unstable one's overflows, and integrators give ``Gamma ~ T^n``.
+MAX_PERIOD_NORM = 1e8
+
 
 def _labels(labels, count: int, prefix: str) -> list[str]:
+    kind = _SIGNAL_KINDS[prefix]
     if labels is None:
         return [f"{prefix}[{i}]" for i in range(count)]
-    labels = [str(label) for label in labels]
+    if isinstance(labels, (str, bytes)):
+        raise MRFFTypeError(
+            f"{kind} must be a sequence of names, got the string {labels!r}; give a list, "
+            f"e.g. [{labels!r}]"
+        )
+    try:
+        labels = list(labels)
+    except TypeError as error:
+        raise MRFFTypeError(
+            f"{kind} must be a sequence of names, got {type(labels).__name__}"
+        ) from error
+    for label in labels:
+        if not isinstance(label, str):
+            raise MRFFTypeError(f"{kind}: every name must be a string, got {label!r}")
     if len(labels) != count:
-        kind = _SIGNAL_KINDS[prefix]
         raise DimensionError(
             f"{kind}: {len(labels)} names given but the plant has {count} {kind}; give one "
             "name per signal"
+        )
+    duplicates = sorted({label for label in labels if labels.count(label) > 1})
+    if duplicates:
+        raise ParameterError(
+            f"{kind}: names must be unique, {duplicates} appear more than once in {labels}"
         )
     return labels
 
@@ -90,7 +118,15 @@ def as_plant(
     ContinuousTimeError
         If the plant is discrete-time.
     """
+    if name is not None and not isinstance(name, str):
+        raise MRFFTypeError(f"name must be a string, got {type(name).__name__} {name!r}")
     if isinstance(plant, control.StateSpace):
+        if plant.dt is None:
+            raise ContinuousTimeError(
+                "plant has dt=None, which python-control treats as an unspecified timebase "
+                "(continuous or discrete); mrff needs a continuous-time model: create it "
+                "with dt=0 (control.ss(A, B, C, D, 0))"
+            )
         if control.isdtime(plant, strict=True):
             raise ContinuousTimeError(
                 f"plant is discrete-time (dt={plant.dt}); mrff needs the continuous-time model"
@@ -133,19 +169,46 @@ def as_plant(
     )
 
 
+def _real_matrix(value, name: str) -> np.ndarray:
+    """``finite_array`` that also refuses strings and booleans (numpy would convert them)."""
+    if isinstance(value, (str, bytes)):
+        raise MRFFTypeError(f"{name} must be a real numeric array, got the string {value!r}")
+    try:
+        kind = np.asarray(value).dtype.kind
+    except (TypeError, ValueError):
+        kind = "O"
+    if kind in "bUS" or (
+        kind == "O" and any(isinstance(entry, (str, bytes, bool, np.bool_)) for entry in _entries(value))
+    ):
+        raise MRFFTypeError(
+            f"{name} must be a real numeric array, got entries of type "
+            f"{'bool' if kind == 'b' else 'str'}; give numbers"
+        )
+    return finite_array(value, name)
+
+
+def _entries(value):
+    """The scalars of a nested sequence (for type checks of ragged input)."""
+    if isinstance(value, (list, tuple, np.ndarray)):
+        for item in value:
+            yield from _entries(item)
+    else:
+        yield value
+
+
 def _check_matrices(A, B, C, D=None):
-    A = finite_array(A, "A")
+    A = _real_matrix(A, "A")
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise DimensionError(f"A has shape {A.shape} but should be square (n, n)")
     n = A.shape[0]
     if n == 0:
         raise DimensionError("A is empty: the plant needs at least one state")
-    B = finite_array(B, "B")
+    B = _real_matrix(B, "B")
     if B.ndim == 1 and B.shape[0] == n:
         B = B.reshape(n, 1)
     if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
         raise DimensionError(f"B has shape {B.shape} but should be ({n}, m) with m >= 1")
-    C = finite_array(C, "C")
+    C = _real_matrix(C, "C")
     if C.ndim == 1 and C.shape[0] == n:
         C = C.reshape(1, n)
     if C.ndim != 2 or C.shape[1] != n or C.shape[0] == 0:
@@ -153,7 +216,7 @@ def _check_matrices(A, B, C, D=None):
     m, p = B.shape[1], C.shape[0]
     if D is None:
         D = np.zeros((p, m))
-    D = finite_array(D, "D")
+    D = _real_matrix(D, "D")
     if D.size == 1 and D.shape != (p, m) and float(D.reshape(-1)[0]) == 0.0:
         D = np.zeros((p, m))
     if D.shape != (p, m):
@@ -191,11 +254,42 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np
     (Van Loan), so no inverse of ``A`` is needed and singular ``A`` (integrators) is fine.
     """
     n, m = B.shape
+    # expm balances internally (scaling and squaring): exact up to round-off for any T
+    # within MAX_PERIOD_NORM of the plant's time scales (check_period)
     augmented = np.zeros((n + m, n + m))
     augmented[:n, :n] = A * T
     augmented[:n, n:] = B * T
     exponential = scipy.linalg.expm(augmented)
     return exponential[:n, :n], exponential[:n, n:]
+
+
+def check_period(A_balanced: np.ndarray, T: float, name: str) -> None:
+    """Refuse a sampling period far outside the plant's time scales.
+
+    Parameters
+    ----------
+    A_balanced : ndarray of shape (n, n)
+        The balanced ``A`` (:func:`mrff._descriptor.balance`), so the test does not depend
+        on the states' units.
+    T : float
+        The period in s.
+    name : str
+        The parameter's name for the message.
+
+    Raises
+    ------
+    ParameterError
+        If ``T ||A_balanced||_1 >`` :data:`MAX_PERIOD_NORM`.
+    """
+    norm = float(np.linalg.norm(A_balanced, 1))
+    if T * norm > MAX_PERIOD_NORM:
+        raise ParameterError(
+            f"{name} = {T:g} s is far outside the plant's time scales: {name} ||A|| = "
+            f"{T * norm:.3g} (balanced A) exceeds {MAX_PERIOD_NORM:.0e}, where the matrix "
+            "exponential of the ZOH discretization is no longer meaningful in double "
+            f"precision; the plant's fastest time scale is about {1.0 / norm:.3g} s: choose "
+            f"{name} within a few orders of magnitude of it"
+        )
 
 
 def zoh(plant, T: float) -> control.StateSpace:
@@ -213,10 +307,27 @@ def zoh(plant, T: float) -> control.StateSpace:
     control.StateSpace
         The discrete-time plant ``x[k+1] = A_s x[k] + B_s u[k]``, ``y[k] = C x[k] + D u[k]``
         with ``dt=T`` and the plant's signal names.
+
+    Raises
+    ------
+    ParameterError
+        If ``T`` is not positive or far outside the plant's time scales
+        (:func:`check_period`).
+    NonFiniteError
+        If ``T`` is not finite, or the discretization overflows.
     """
     continuous = as_plant(plant)
     T = positive_scalar(T, "T", unit="s")
-    Phi, Gamma = zoh_matrices(np.asarray(continuous.A), np.asarray(continuous.B), T)
+    A, B, C, _ = plant_matrices(continuous)
+    from mrff._descriptor import balance  # the balancing lives with the structural decisions
+
+    check_period(balance(A, B, C).A, T, "T")
+    Phi, Gamma = zoh_matrices(A, B, T)
+    if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
+        raise NonFiniteError(
+            f"the ZOH discretization over T = {T:g} s overflows (an unstable plant grows "
+            "beyond the float range over one period); choose a shorter T"
+        )
     return control.ss(
         Phi,
         Gamma,
@@ -280,8 +391,11 @@ def balanced_realization(plant, *, rtol: float = 1e-12) -> BalancedRealization:
     ------
     UnsupportedPlantError
         If the plant is not asymptotically stable, or not minimal.
+    ParameterError, NonFiniteError, MRFFTypeError
+        If ``rtol`` is not a number in ``(0, 1)``.
     """
     original = as_plant(plant)
+    rtol = relative_tolerance(rtol, "rtol")
     A, B, C, _ = plant_matrices(original)
     if np.max(np.linalg.eigvals(A).real) >= 0.0:
         raise UnsupportedPlantError(
@@ -322,9 +436,9 @@ def balanced_realization(plant, *, rtol: float = 1e-12) -> BalancedRealization:
 
 
 def _square_zeros(A, B, C, D, rtol: float) -> np.ndarray:
-    """Zeros of a square plant.
+    """Zeros of a square plant (already balanced by the caller).
 
-    Strictly proper plants (``D = 0``, ``m < n``) first have the infinite eigenvalues of
+    Strictly proper plants (``D = 0``, ``m <= n``) first have the infinite eigenvalues of
     the pencil deflated exactly by the orthogonal staircase of
     :func:`mrff._descriptor.svd_core`; the zeros are then the eigenvalues of the zero
     dynamics ``J``. QZ on the whole pencil finds an infinite eigenvalue of index ``k`` only
@@ -332,11 +446,11 @@ def _square_zeros(A, B, C, D, rtol: float) -> np.ndarray:
     zeros. Other plants go to QZ on the Rosenbrock pencil directly.
     """
     n = A.shape[0]
-    if not np.any(D) and B.shape[1] < n:
+    if not np.any(D) and B.shape[1] <= n:
         from mrff._descriptor import svd_core  # the staircase lives with the descriptor split
 
         try:
-            core = svd_core(A, B, C, rtol=rtol)
+            core = svd_core(A, B, C, rtol=rtol, refuse_zero_at_origin=False)
         except UnsupportedPlantError as error:
             raise UnsupportedPlantError(
                 "the Rosenbrock pencil is singular: the plant's transfer matrix is not of "
@@ -383,8 +497,27 @@ def invariant_zeros(plant, *, rtol: float = 1e-9) -> np.ndarray:
     -------
     ndarray of complex
         The zeros, sorted by real part then imaginary part.
+
+    Raises
+    ------
+    UnsupportedPlantError
+        If the transfer matrix is not of full normal rank (every ``s`` would be a zero).
+    ParameterError, NonFiniteError, MRFFTypeError
+        If ``rtol`` is not a number in ``(0, 1)``.
+
+    Notes
+    -----
+    The decisions are taken on the plant balanced by powers of two
+    (:func:`mrff._descriptor.balance`), whose zeros are the same.
     """
     A, B, C, D = plant_matrices(plant)
+    rtol = relative_tolerance(rtol, "rtol")
+    from mrff._descriptor import balance  # the balancing lives with the structural decisions
+
+    # zeros do not change under the diagonal scalings of the balancing, and every rank
+    # decision below is then independent of the units of states, inputs and outputs
+    balanced = balance(A, B, C)
+    A, B, C, D = balanced.A, balanced.B, balanced.C, balanced.scale_D(D)
     m = B.shape[1]
     p = C.shape[0]
     if p == m:
