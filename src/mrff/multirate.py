@@ -236,21 +236,25 @@ def _invertible(condition_number: float, n: int) -> bool:
     return condition_number * n * np.finfo(float).eps < 1e-2
 
 
-def _equilibration(lifted_B: np.ndarray, balanced: Balancing) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column scalings (powers of two) of the lifted ``B``: rows by the balancing
-    of the states (``D^-1``), columns to a largest entry near 1. ``cond`` of the scaled
-    matrix does not depend on the units of the states or inputs, so admissibility
+def _power_of_two_inverse(sizes: np.ndarray) -> np.ndarray:
+    """``2^-round(log2 size)`` per entry (1 where the size is 0)."""
+    safe = np.where(sizes > 0.0, sizes, 1.0)
+    return np.ldexp(1.0, (-np.round(np.log2(safe))).astype(int))
+
+
+def _equilibration(lifted_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column scalings (powers of two) that give every row, then every column, of
+    the lifted ``B`` a largest entry near 1. A rescaling of the states scales the rows of
+    the lifted ``B`` and one of the inputs its columns, and these scalings undo both, so
+    ``cond`` of the equilibrated matrix does not depend on units: admissibility
     (:func:`_invertible`) is decided on it, and eq. (44) is solved with it."""
-    rows = 1.0 / balanced.state_scale
-    scaled = lifted_B * rows[:, None]
-    largest = np.abs(scaled).max(axis=0)
-    with np.errstate(divide="ignore"):
-        exponents = np.where(largest > 0.0, -np.round(np.log2(np.where(largest > 0, largest, 1.0))), 0.0)
-    return rows, np.ldexp(1.0, exponents.astype(int))
+    rows = _power_of_two_inverse(np.abs(lifted_B).max(axis=1))
+    columns = _power_of_two_inverse(np.abs(lifted_B * rows[:, None]).max(axis=0))
+    return rows, columns
 
 
-def _balanced_condition(lifted_B: np.ndarray, balanced: Balancing) -> float:
-    rows, columns = _equilibration(lifted_B, balanced)
+def _balanced_condition(lifted_B: np.ndarray) -> float:
+    rows, columns = _equilibration(lifted_B)
     return _condition(lifted_B * rows[:, None] * columns[None, :])
 
 
@@ -382,7 +386,7 @@ def admissible_indices(plant, *, T_u: float) -> list[IndexChoice]:
             if not _independent(krylov, indices):
                 continue
             lifted_B = lifter.lifted_B(indices, lengths)
-            if _invertible(_balanced_condition(lifted_B, balanced), n):
+            if _invertible(_balanced_condition(lifted_B), n):
                 choices.append(IndexChoice(indices, _condition(lifted_B), max(indices)))
     # choices that use every input first: an unused input leaves the others to move the
     # state alone, and their sub-interval inputs then cancel each other
@@ -521,7 +525,7 @@ class MultirateFeedforward:
         lifter = _Lifter(A_c, B_c, T_u)
         lifted_B = lifter.lifted_B(indices, lengths)
         condition_number = _condition(lifted_B)
-        rows, columns = _equilibration(lifted_B, balanced)
+        rows, columns = _equilibration(lifted_B)
         equilibrated = lifted_B * rows[:, None] * columns[None, :]
         if not _invertible(_condition(equilibrated), n):
             raise InadmissibleIndicesError(
@@ -557,6 +561,18 @@ class MultirateFeedforward:
         object.__setattr__(self, "_row_scale", read_only(rows))
         object.__setattr__(self, "_column_scale", read_only(columns))
         object.__setattr__(self, "_slots", read_only(slots))
+
+    # ---- pickling: python-control's StateSpace holds a lambda, so the plant travels as
+    # its matrices and names; the arrays come back read-only
+    def __reduce__(self):
+        plant = self.plant
+        data = (
+            tuple(np.asarray(matrix) for matrix in (plant.A, plant.B, plant.C, plant.D)),
+            (list(plant.input_labels), list(plant.output_labels), list(plant.state_labels)),
+            plant.name,
+        )
+        state = {key: value for key, value in self.__dict__.items() if key != "plant"}
+        return (_restore_design, (data, state))
 
     # ---- derived quantities ------------------------------------------------------------
     @property
@@ -780,3 +796,18 @@ class MultirateFeedforward:
                 IllConditionedWarning,
                 stacklevel=3,
             )
+
+
+def _restore_design(data, state) -> MultirateFeedforward:
+    """Unpickle a :class:`MultirateFeedforward` (see its ``__reduce__``)."""
+    matrices, (inputs, outputs, states), name = data
+    design = object.__new__(MultirateFeedforward)
+    plant = control.ss(*matrices, inputs=inputs, outputs=outputs, states=states, name=name)
+    object.__setattr__(design, "plant", plant)
+    for key, value in state.items():
+        if isinstance(value, np.ndarray):
+            value = read_only(value)
+        elif key == "_lu":
+            value = tuple(read_only(part) for part in value)
+        object.__setattr__(design, key, value)
+    return design
