@@ -28,7 +28,7 @@ MIMO = (np.diag([-1.0, -2.0, -3.0]), np.eye(3)[:, :2], np.eye(3)[:2])
 
 CASES = [
     (as_plant, (PLANT,), {"name": 5}, MRFFTypeError, "name must be a string"),
-    (as_plant, (MIMO,), {"inputs": ["a", "a"]}, ParameterError, "unique"),
+    (as_plant, (MIMO,), {"inputs": ["a", "a"]}, ParameterError, "repeated names"),
     (as_plant, (MIMO,), {"inputs": "ab"}, MRFFTypeError, "sequence of names"),
     (as_plant, (MIMO,), {"outputs": [1, 2]}, MRFFTypeError, "every name must be a string"),
     (as_plant, (("abc", B2, C2),), {}, MRFFTypeError, "A must be a real numeric array"),

@@ -306,6 +306,13 @@ def _frame_lengths(n: int, m: int):
             yield frame, count
 
 
+def _frame_batches(n: int, m: int):
+    """The hold-rule tuples, one list per frame length, shortest first (for the design
+    benchmark; :func:`admissible_indices` counts first and generates lazily)."""
+    for frame, _count in _frame_lengths(n, m):
+        yield list(_hold_rule_compositions(n, m, frame))
+
+
 def _candidate_budget(n: int) -> int:
     """How many candidates :func:`admissible_indices` evaluates before it stops adding frame
     lengths: :data:`_MAX_CANDIDATES` for small plants, fewer for large ones, since each

@@ -74,7 +74,7 @@ def _labels(labels, count: int, prefix: str) -> list[str]:
     duplicates = sorted({label for label in labels if labels.count(label) > 1})
     if duplicates:
         raise ParameterError(
-            f"{kind}: names must be unique, {duplicates} appear more than once in {labels}"
+            f"{kind} has repeated names {duplicates}; names must differ (got {labels})"
         )
     return labels
 
