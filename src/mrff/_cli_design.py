@@ -341,6 +341,12 @@ def output_paths(arguments: argparse.Namespace) -> list[Path]:
         prefix = Path(arguments.out_dir) / stem
     else:
         prefix = Path(stem)
+    if prefix.name in ("", ".", ".."):
+        given = arguments.out if arguments.out is not None else arguments.out_dir
+        raise ParameterError(
+            f"--out must name a file prefix such as tables/u_ff (mrff design writes "
+            f"PREFIX.csv, PREFIX.npz, ...), got {given!r}; for a folder use --out-dir"
+        )
     return [prefix.with_name(f"{prefix.name}.{extension}") for extension in arguments.formats]
 
 
@@ -364,8 +370,9 @@ def run(arguments: argparse.Namespace) -> int:
     except OSError as error:
         detail = error.strerror or str(error)
         where = error.filename or paths[0].parent
+        notes = "".join(f"; {note}" for note in getattr(error, "__notes__", ()))
         print(
-            f"mrff design: error: cannot write {where}: {detail}; nothing was written",
+            f"mrff design: error: cannot write {where}: {detail}; nothing was written{notes}",
             file=sys.stderr,
         )
         return 2

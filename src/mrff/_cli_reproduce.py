@@ -19,13 +19,29 @@ _DEFAULT_INDICES = "2,2"
 _DEFAULT_SAMPLES = 100
 
 
+def _positive_integer(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer such as 2, got {text!r}")
+    return value
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out",
         metavar="DIR",
         default=None,
-        help="output folder (default: ./mrff-results); replaced only if it was written by "
-        "mrff reproduce",
+        help="output folder (default: ./mrff-results); an existing one is written into only "
+        "if it holds nothing but an earlier run's results (see --merge)",
+    )
+    parser.add_argument(
+        "--merge",
+        action="store_true",
+        help="write into an existing --out folder that also holds other files; they are left "
+        "untouched (one named like an output is refused)",
     )
     parser.add_argument(
         "--T-u",
@@ -71,7 +87,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     beyond.add_argument(
         "--jobs",
         metavar="N",
-        type=int,
+        type=_positive_integer,
         default=None,
         help="worker processes for the sweep (default 1; the numbers do not depend on it; "
         "needs --experiment)",
@@ -153,7 +169,11 @@ def run(arguments: argparse.Namespace) -> int:
     )
     command += "".join(
         flag
-        for flag, on in ((" --experiment", arguments.experiment), (" --six-dof", arguments.six_dof))
+        for flag, on in (
+            (" --experiment", arguments.experiment),
+            (" --six-dof", arguments.six_dof),
+            (" --merge", arguments.merge),
+        )
         if on
     )
     result = reproduce(
@@ -163,6 +183,7 @@ def run(arguments: argparse.Namespace) -> int:
         six_dof=arguments.six_dof,
         progress=progress,
         command=command,
+        merge=arguments.merge,
     )
     print(f"wrote {len(result.files)} files to {result.directory}")
     print(f"open {result.directory / 'report.md'}")

@@ -9,8 +9,8 @@ Two steps, kept apart so that the numbers can be used without writing anything:
   the conventional methods miss perfect tracking (model mismatch, coupling, discretization
   of the precompensator).
 - :func:`reproduce` writes ``results.json``, the figures (PNG and SVG) and ``report.md``
-  into a folder, atomically: it builds a temporary sibling folder and renames it into place
-  only when everything succeeded. The report is a list of :class:`Section` objects
+  into a folder, all or nothing: it builds a hidden temporary folder and moves its files
+  into place only when everything succeeded, never touching files it did not write. The report is a list of :class:`Section` objects
   (:func:`report_sections`); a new part of the study is one more section.
 
 Beyond the paper (each a section with its own key in ``results.json``): the feedback
@@ -103,6 +103,7 @@ def reproduce(
     sections: Iterable[Section] | None = None,
     progress: Progress = _quiet,
     command: str = "mrff reproduce",
+    merge: bool = False,
 ) -> Reproduction:
     """Run the case study and write ``results.json``, the figures and ``report.md``.
 
@@ -110,8 +111,9 @@ def reproduce(
     ----------
     out : path, optional
         Output folder, :data:`DEFAULT_OUT` in the working directory by default. Missing
-        parent folders are created. An existing folder is replaced, but only if it is empty
-        or was written by :func:`reproduce` (it holds its ``results.json``).
+        parent folders are created. An existing folder is written into only if it is empty
+        or holds nothing but an earlier run's files (those its ``results.json`` lists):
+        they are replaced, and those this run does not write are removed.
     options : CaseStudyOptions, optional
         The paper's conditions by default.
     experiment : ExperimentOptions, optional
@@ -125,6 +127,9 @@ def reproduce(
         Called with a message before each step.
     command : str
         The command line shown in the report.
+    merge : bool
+        Write into an existing folder that holds other files too: they are left exactly
+        as they are (one with the name of an output is refused).
 
     Returns
     -------
@@ -133,23 +138,31 @@ def reproduce(
     Raises
     ------
     ParameterError
-        If ``out`` exists and is a file, or a folder that :func:`reproduce` did not write,
-        or cannot be written.
+        If ``out`` is the root, the working directory or one of its parents, exists and is
+        a file, holds files that :func:`reproduce` did not write (listed in the message;
+        unless ``merge``), or cannot be written.
+    OSError
+        If a file cannot be written (disk full, read-only folder): ``out`` then holds
+        exactly what it held before.
 
     Notes
     -----
-    Atomic: everything is written into a temporary sibling folder that is renamed to
-    ``out`` at the end; on any failure it is removed and an existing ``out`` is untouched.
+    All or nothing: everything is written into a hidden temporary folder first (a sibling
+    of a new ``out``, or inside an existing one); only then are the files moved into place
+    (a new ``out`` by one rename, an existing one file by file with backups kept until
+    every rename succeeded, :mod:`mrff._atomic`). On any failure, exception or interrupt
+    (SIGINT, SIGTERM) the temporary folder is removed and ``out`` holds exactly the files
+    it held before; files that :func:`reproduce` did not write are never changed.
     """
     from mrff import __version__
 
     target = Path(DEFAULT_OUT if out is None else out).expanduser().absolute()
-    check_target(target)
+    check_target(target, merge=merge)
     if sections is None:
         sections = report_sections(experiment=experiment, six_dof=six_dof)
     sections = tuple(sections)
     study = case_study(options, progress=progress)
-    with staging(target) as folder:
+    with staging(target, merge=merge) as folder:
         context = SectionContext(study, folder, progress)
         results: dict = {
             "generator": GENERATOR,
