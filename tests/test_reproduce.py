@@ -192,7 +192,7 @@ def test_report_has_figures_table_and_findings(run):
             assert len({line.count("|") for line in lines}) == 1, lines[0]
 
 
-def test_failure_leaves_no_folder(tmp_path, cached_study, monkeypatch):
+def test_failure_leaves_no_folder(tmp_path, cached_study, monkeypatch, capsys):
     import mrff.plots
 
     def broken(*args, **kwargs):
@@ -200,8 +200,11 @@ def test_failure_leaves_no_folder(tmp_path, cached_study, monkeypatch):
 
     monkeypatch.setattr(mrff.plots, "index_choice_figure", broken)
     out = tmp_path / "new" / "results"
-    with pytest.raises(RuntimeError, match="figure failed"):
-        main(["reproduce", "--out", str(out)])
+    # the CLI's last resort: one line, exit code 1, no traceback
+    assert main(["reproduce", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "mrff: internal error: RuntimeError: figure failed (set MRFF_TRACEBACK=1" in err
+    assert "Traceback" not in err
     assert not out.exists()
     assert not (tmp_path / "new").exists()  # the parent it created is removed too
     assert list(tmp_path.iterdir()) == []
@@ -210,7 +213,8 @@ def test_failure_leaves_no_folder(tmp_path, cached_study, monkeypatch):
 def test_failure_keeps_an_existing_folder(tmp_path, cached_study):
     out = tmp_path / "results"
     out.mkdir()
-    (out / "results.json").write_text(json.dumps({"generator": "mrff reproduce"}))
+    previous = {"generator": "mrff reproduce", "files": ["old.txt", "results.json"]}
+    (out / "results.json").write_text(json.dumps(previous))
     (out / "old.txt").write_text("previous run")
 
     def failing(context):
@@ -225,8 +229,9 @@ def test_failure_keeps_an_existing_folder(tmp_path, cached_study):
 def test_success_replaces_a_previous_run(tmp_path, cached_study, capsys):
     out = tmp_path / "results"
     out.mkdir()
-    (out / "results.json").write_text(json.dumps({"generator": "mrff reproduce"}))
-    (out / "stale.txt").write_text("stale")
+    previous = {"generator": "mrff reproduce", "files": ["stale.txt", "results.json"]}
+    (out / "results.json").write_text(json.dumps(previous))
+    (out / "stale.txt").write_text("stale")  # an output of the earlier run only
 
     def tiny(context):
         return SectionOutput("## tiny\n", {"tiny": {"value": math.inf}})
@@ -284,7 +289,8 @@ def test_out_that_is_a_file_or_a_foreign_folder_is_refused(tmp_path, capsys):
     foreign.mkdir()
     (foreign / "thesis.tex").write_text("precious")
     assert main(["reproduce", "--out", str(foreign)]) == 2
-    assert "not written by mrff reproduce" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "1 file(s) not written by mrff reproduce: 'thesis.tex'" in err and "--merge" in err
     assert (foreign / "thesis.tex").read_text() == "precious"
 
 

@@ -181,22 +181,36 @@ class Transaction:
 
     # -- end ----------------------------------------------------------------------------
     def finish(self) -> None:
-        """Make the renames durable and delete the backups; never raises ``OSError``."""
+        """Make the renames durable and delete the backups.
+
+        Every new file is in place by now, so nothing here is undone: an ``OSError`` is
+        noted in :attr:`problems` (a backup that cannot be deleted is tried once more), and
+        any other exception (``KeyboardInterrupt``) is raised only after the last backup is
+        gone.
+        """
+        interrupted: list[BaseException] = []
+
+        def attempt(action, *arguments) -> bool:
+            try:
+                action(*arguments)
+            except FileNotFoundError:
+                pass
+            except OSError:
+                return False
+            except BaseException as error:
+                interrupted.append(error)
+                return False
+            return True
+
         for folder in self.folders:
-            _fsync_folder(folder)
+            attempt(_fsync_folder, folder)
         backups = [step.backup for step in self.steps if step.backup is not None]
-        for attempt in range(2):  # a deletion that fails is tried once more
-            left = []
-            for backup in backups:
-                try:
-                    os.unlink(backup)
-                except FileNotFoundError:
-                    pass
-                except OSError:
-                    left.append(backup)
-            backups = left
+        for _ in range(2):
+            backups = [backup for backup in backups if not attempt(os.unlink, backup)]
         self.problems += [f"could not delete the backup {backup}" for backup in backups]
         self.steps.clear()
+        if interrupted:
+            raise interrupted[0]
 
     def rollback(self) -> None:
         """Undo every recorded step, newest first; failures are collected in
@@ -228,12 +242,13 @@ class Transaction:
 
 
 def _fsync_folder(folder: Path) -> None:
-    with contextlib.suppress(OSError, AttributeError):
-        descriptor = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
-        try:
-            os.fsync(descriptor)
-        finally:
-            os.close(descriptor)
+    descriptor = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        os.fsync(descriptor)
+    except OSError:  # some file systems cannot sync a folder: the renames still stand
+        pass
+    finally:
+        os.close(descriptor)
 
 
 def _file_mode(path: Path) -> int:

@@ -121,27 +121,27 @@ def staging(target: Path, *, merge: bool = False) -> Iterator[Path]:
     created) is removed and ``target`` holds exactly what it held before.
     """
     created: list[Path] = []
+    folder = None
     try:
         with deferred_signals():
-            for folder in reversed([target.parent, *target.parent.parents]):
-                if not folder.exists():
-                    folder.mkdir()
-                    created.append(folder)
+            for parent in reversed([target.parent, *target.parent.parents]):
+                if not parent.exists():
+                    parent.mkdir()
+                    created.append(parent)
             existing = target.is_dir()
             if existing:
                 folder = _new_folder(target, _STAGING_PREFIX, ".partial")
             else:
                 folder = _new_folder(target.parent, f".{target.name[:120]}.", ".partial")
-    except OSError as error:
+    except BaseException as error:
         with deferred_signals():
+            _remove_folder(folder)
             remove_empty(created)
-        raise ParameterError(
-            f"cannot write into {str(error.filename or target)!r}: {error.strerror}; "
-            "choose another --out"
-        ) from error
-    except BaseException:
-        with deferred_signals():
-            remove_empty(created)
+        if isinstance(error, OSError):
+            raise ParameterError(
+                f"cannot write into {str(error.filename or target)!r}: {error.strerror}; "
+                "choose another --out"
+            ) from error
         raise
     try:
         yield folder
@@ -152,9 +152,17 @@ def staging(target: Path, *, merge: bool = False) -> Iterator[Path]:
                 os.rename(folder, target)
     except BaseException:
         with deferred_signals():
-            shutil.rmtree(folder, ignore_errors=True)
+            _remove_folder(folder)
             remove_empty(created)
         raise
+
+
+def _remove_folder(folder: Path | None) -> None:
+    """Remove a temporary folder of this run (and what is in it); tried twice."""
+    for _ in range(2):
+        if folder is None or not os.path.lexists(folder):
+            return
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 def _new_folder(parent: Path, prefix: str, suffix: str) -> Path:
@@ -198,8 +206,9 @@ def _merge(staged: Path, target: Path, *, merge: bool) -> None:
                 error.add_note(problem)
             raise
         transaction.finish()
-        with contextlib.suppress(OSError):
-            os.rmdir(staged)  # empty now: every file was moved
+        for _ in range(2):  # empty now: every file was moved
+            with contextlib.suppress(OSError):
+                os.rmdir(staged)
 
 
 def jsonable(value):
