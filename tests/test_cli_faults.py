@@ -152,8 +152,9 @@ def test_bad_numbers_in_the_toml(tmp_path, capsys, case):
 
 @pytest.mark.parametrize("T_u", ["1e300", "1e-300", "inf", "0"])
 def test_extreme_hold_periods(tmp_path, capsys, T_u):
-    code, lines = _run(["design", str(STAGE), "--T-u", T_u, "--out-dir", str(tmp_path / "o")],
-                       capsys)
+    code, lines = _run(
+        ["design", str(STAGE), "--T-u", T_u, "--out-dir", str(tmp_path / "o")], capsys
+    )
     _one_error_line(lines, code)
     assert list(tmp_path.iterdir()) == []
 
@@ -167,8 +168,11 @@ def test_design_out_must_name_a_prefix(tmp_path, capsys, monkeypatch, out):
 
 @pytest.mark.parametrize(
     ("out", "reason"),
-    [(".", "is the current directory"), ("/", "root of the file system"),
-     ("..", "a parent of the current directory")],
+    [
+        (".", "is the current directory"),
+        ("/", "root of the file system"),
+        ("..", "a parent of the current directory"),
+    ],
 )
 def test_reproduce_refuses_root_and_working_directory(tmp_path, capsys, monkeypatch, out, reason):
     work = tmp_path / "work"
@@ -214,8 +218,9 @@ def test_reproduce_into_a_foreign_folder_lists_the_files(tmp_path, capsys, tiny_
     (out / ".results.old-1234").mkdir()  # a leftover of an older mrff is foreign too
     before = snapshot(tmp_path)
     code, lines = _run(["reproduce", "--out", str(out)], capsys)
-    _one_error_line(lines, code, "2 file(s) not written by mrff reproduce: '.results.old-1234', "
-                    "'thesis.tex'")
+    _one_error_line(
+        lines, code, "2 file(s) not written by mrff reproduce: '.results.old-1234', 'thesis.tex'"
+    )
     assert snapshot(tmp_path) == before
 
 
@@ -225,8 +230,12 @@ def test_reproduce_merge_leaves_foreign_files_untouched(tmp_path, capsys, tiny_r
     (out / "thesis.tex").write_bytes(b"precious")
     assert main(["reproduce", "--out", str(out), "--merge"]) == 0
     assert (out / "thesis.tex").read_bytes() == b"precious"
-    assert sorted(p.name for p in out.iterdir()) == ["a.txt", "report.md", "results.json",
-                                                     "thesis.tex"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        "a.txt",
+        "report.md",
+        "results.json",
+        "thesis.tex",
+    ]
     # the next run sees thesis.tex as foreign again; a run with --merge replaces its own
     assert main(["reproduce", "--out", str(out)]) == 2
     assert main(["reproduce", "--out", str(out), "--merge"]) == 0
@@ -242,8 +251,13 @@ def test_reproduce_unwritable_disk(tmp_path, capsys, monkeypatch, tiny_reproduce
     (out / "a.txt").write_text("old a")
     before = snapshot(tmp_path)
     # the first rename into the folder fails as a read-only or full disk would
-    StepFaults(monkeypatch, [atomic], 1, OSError(code_, os.strerror(code_), str(out / "a.txt")),
-               calls=("link", "replace"))
+    StepFaults(
+        monkeypatch,
+        [atomic],
+        1,
+        OSError(code_, os.strerror(code_), str(out / "a.txt")),
+        calls=("link", "replace"),
+    )
     code, lines = _run(["reproduce", "--out", str(out)], capsys)
     monkeypatch.undo()
     _one_error_line(lines, code, os.strerror(code_))
@@ -253,8 +267,13 @@ def test_reproduce_unwritable_disk(tmp_path, capsys, monkeypatch, tiny_reproduce
 # ---- writes of mrff design: disk full, read-only, interrupted ----------------------------------
 @pytest.mark.parametrize(
     ("call", "code_"),
-    [("write", errno.ENOSPC), ("write", errno.EDQUOT), ("open", errno.EROFS),
-     ("open", errno.EACCES), ("fsync", errno.EIO)],
+    [
+        ("write", errno.ENOSPC),
+        ("write", errno.EDQUOT),
+        ("open", errno.EROFS),
+        ("open", errno.EACCES),
+        ("fsync", errno.EIO),
+    ],
 )
 def test_design_cannot_write(old_tables, capsys, monkeypatch, cached_design, call, code_):
     before = snapshot(old_tables)
@@ -274,7 +293,10 @@ def _design_write_steps() -> int:
     from mrff.signal import FeedforwardSignal
 
     signal_ = FeedforwardSignal(
-        np.arange(4) * 1e-3, np.zeros((4, 2)), T_u=1e-3, samples_per_frame=2,
+        np.arange(4) * 1e-3,
+        np.zeros((4, 2)),
+        T_u=1e-3,
+        samples_per_frame=2,
         input_names=("a", "b"),
     )
     with tempfile.TemporaryDirectory() as root:
@@ -299,7 +321,8 @@ def test_design_sigterm_at_each_write_step(old_tables, capsys, monkeypatch, cach
     after = snapshot(old_tables)
     assert lines == ["mrff design: interrupted"] and code == 130
     assert after == before or (
-        sorted(after) == sorted(before) and after["notes.txt"] == before["notes.txt"]
+        sorted(after) == sorted(before)
+        and after["notes.txt"] == before["notes.txt"]
         and all(after[name] != before[name] for name in TABLES)
     ), sorted(after)
     assert signal.getsignal(signal.SIGTERM) is not None
@@ -308,9 +331,14 @@ def test_design_sigterm_at_each_write_step(old_tables, capsys, monkeypatch, cach
 # ---- unexpected errors: one line, exit 1; MRFF_TRACEBACK=1 shows the traceback ----------------
 @pytest.mark.parametrize(
     "error",
-    [RuntimeError("boom"), OverflowError("int too large to convert to float"),
-     RecursionError("maximum recursion depth exceeded"), ZeroDivisionError("division by zero"),
-     KeyError("x"), MemoryError()],
+    [
+        RuntimeError("boom"),
+        OverflowError("int too large to convert to float"),
+        RecursionError("maximum recursion depth exceeded"),
+        ZeroDivisionError("division by zero"),
+        KeyError("x"),
+        MemoryError(),
+    ],
 )
 def test_unexpected_errors_are_one_line(capsys, monkeypatch, error):
     def failing(arguments):
@@ -376,7 +404,8 @@ def test_closed_stdout_is_quiet_and_the_tables_are_still_written(tmp_path):
     script = (
         "import sys\n"
         "from mrff.cli import main\n"
-        f"codes = main(['model']), main(['design', {str(STAGE)!r}, '--out-dir', {str(tmp_path)!r}])\n"
+        f"design = ['design', {str(STAGE)!r}, '--out-dir', {str(tmp_path)!r}]\n"
+        "codes = main(['model']), main(design)\n"
         "sys.exit(10 * codes[0] + codes[1])\n"
     )
     try:
@@ -385,7 +414,10 @@ def test_closed_stdout_is_quiet_and_the_tables_are_still_written(tmp_path):
         os.close(write_end)
     assert completed.returncode == 0 and completed.stderr == ""
     assert sorted(p.name for p in tmp_path.iterdir()) == [
-        "stage_ff.csv", "stage_ff.h", "stage_ff.mat", "stage_ff.npz"
+        "stage_ff.csv",
+        "stage_ff.h",
+        "stage_ff.mat",
+        "stage_ff.npz",
     ]
 
 
@@ -407,7 +439,9 @@ def test_non_ascii_paths_with_an_ascii_terminal(tmp_path, env):
     )
     environment = {key: value for key, value in os.environ.items() if key != "PYTHONUTF8"}
     completed = subprocess.run(
-        [sys.executable, "-c", script], capture_output=True, timeout=300,
+        [sys.executable, "-c", script],
+        capture_output=True,
+        timeout=300,
         env={**environment, "PYTHONPATH": SOURCE, **env},
     )
     # with PYTHONIOENCODING=ascii only ASCII may come out; under LC_ALL=C Python itself

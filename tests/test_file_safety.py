@@ -134,8 +134,13 @@ def test_write_all_without_hard_links_fault_at_each_step(
     _prepare(tmp_path, SCENARIOS[scenario])
     before = snapshot(tmp_path)
     _without_hard_links(monkeypatch)
-    StepFaults(monkeypatch, [atomic], call, FAULTS[fault](), calls=("open", "write", "fsync",
-               "fchmod", "replace", "unlink"))
+    StepFaults(
+        monkeypatch,
+        [atomic],
+        call,
+        FAULTS[fault](),
+        calls=("open", "write", "fsync", "fchmod", "replace", "unlink"),
+    )
     raised = None
     try:
         _write(tmp_path)
@@ -248,8 +253,11 @@ def no_study(monkeypatch):
 
 
 def _reproduce(root: Path, folder: str) -> None:
-    reproduce(root / "parent" / "out", sections=[_section(NEW_OUTPUTS)],
-              merge=folder == "merge beside foreign")
+    reproduce(
+        root / "parent" / "out",
+        sections=[_section(NEW_OUTPUTS)],
+        merge=folder == "merge beside foreign",
+    )
 
 
 def _prepare_folder(root: Path, folder: str) -> None:
@@ -280,11 +288,16 @@ _REPRODUCE_RUNS = {folder: _reproduce_count(folder) for folder in FOLDERS}
 def test_reproduce_replaces_its_own_files_and_keeps_foreign_ones():
     for folder in FOLDERS:
         complete = _REPRODUCE_RUNS[folder][1]
-        out = {name.split("/", 2)[2]: data for name, data in complete.items() if name.count("/") == 2}
+        out = {
+            name.split("/", 2)[2]: data for name, data in complete.items() if name.count("/") == 2
+        }
         assert out["a.txt"] == b"new a" and out["b.txt"] == b"new b"
         assert "stale.txt" not in out  # the earlier run's output that this run does not write
         assert json.loads(out["results.json"])["files"] == [
-            "a.txt", "b.txt", "report.md", "results.json"
+            "a.txt",
+            "b.txt",
+            "report.md",
+            "results.json",
         ]
         if folder == "merge beside foreign":
             assert out["thesis.tex"] == b"precious" and out["c.txt"] == b"user's"
@@ -322,8 +335,11 @@ def test_reproduce_refuses_foreign_files_and_names_them(tmp_path, no_study):
     out = tmp_path / "out"
     _prepare(out, {**PREVIOUS_RUN, **{f"mine{i}.dat": b"x" for i in range(10)}})
     before = snapshot(tmp_path)
-    with pytest.raises(ParameterError, match=r"holds 10 file\(s\) not written by mrff reproduce: "
-                       r"'mine0.dat', 'mine1.dat'.* and 2 more.*--merge"):
+    with pytest.raises(
+        ParameterError,
+        match=r"holds 10 file\(s\) not written by mrff reproduce: "
+        r"'mine0.dat', 'mine1.dat'.* and 2 more.*--merge",
+    ):
         reproduce(out, sections=[_section(NEW_OUTPUTS)])
     assert snapshot(tmp_path) == before
 
@@ -336,17 +352,20 @@ def test_reproduce_refuses_files_added_while_it_ran(tmp_path, no_study):
         (out / "added.txt").write_text("written by the user meanwhile")
         return SectionOutput("", {})
 
-    with pytest.raises(ParameterError, match="'added.txt'"):
+    with pytest.raises(ParameterError, match=r"'added\.txt'"):
         reproduce(out, sections=[Section("meanwhile", user_adds_a_file)])
-    assert snapshot(tmp_path) == {**{f"out/{k}": v for k, v in PREVIOUS_RUN.items()}, "out": None,
-                                  "out/added.txt": b"written by the user meanwhile"}
+    assert snapshot(tmp_path) == {
+        **{f"out/{k}": v for k, v in PREVIOUS_RUN.items()},
+        "out": None,
+        "out/added.txt": b"written by the user meanwhile",
+    }
 
 
 def test_merge_refuses_a_foreign_file_named_like_an_output(tmp_path, no_study):
     out = tmp_path / "out"
     _prepare(out, {**PREVIOUS_RUN, "b.txt": b"the user's b"})
     before = snapshot(tmp_path)
-    with pytest.raises(ParameterError, match="with the names of its outputs: 'b.txt'"):
+    with pytest.raises(ParameterError, match=r"with the names of its outputs: 'b\.txt'"):
         reproduce(out, sections=[_section(NEW_OUTPUTS)], merge=True)
     assert snapshot(tmp_path) == before
 
@@ -354,8 +373,14 @@ def test_merge_refuses_a_foreign_file_named_like_an_output(tmp_path, no_study):
 @pytest.mark.parametrize("listed", ["../escape.txt", ".hidden", "/etc/passwd", "sub/x", 5])
 def test_only_plain_names_of_an_earlier_run_count_as_its_own(tmp_path, no_study, listed):
     out = tmp_path / "out"
-    _prepare(out, {"results.json": json.dumps(
-        {"generator": "mrff reproduce", "files": [listed, "results.json"]}).encode()})
+    _prepare(
+        out,
+        {
+            "results.json": json.dumps(
+                {"generator": "mrff reproduce", "files": [listed, "results.json"]}
+            ).encode()
+        },
+    )
     (tmp_path / "escape.txt").write_bytes(b"outside")
     before = snapshot(tmp_path)
     reproduce(out, sections=[_section(NEW_OUTPUTS)])
@@ -372,8 +397,11 @@ def test_reproduce_refuses_the_root_and_the_working_directory(tmp_path, monkeypa
     work.mkdir()
     monkeypatch.chdir(work)
     out = {"root": "/", "cwd": ".", "parent of cwd": ".."}[where]
-    message = {"root": "root of the file system", "cwd": "is the current directory",
-               "parent of cwd": "a parent of the current directory"}[where]
+    message = {
+        "root": "root of the file system",
+        "cwd": "is the current directory",
+        "parent of cwd": "a parent of the current directory",
+    }[where]
     with pytest.raises(ParameterError, match=message):
         reproduce(out, sections=[])
     assert snapshot(tmp_path) == {"work": None}

@@ -161,9 +161,9 @@ class Transaction:
                 os.replace(target, backup)  # no hard links here: move the file aside
             self.steps.append(_Step("backup", target, backup))
             self.checkpoint()
-        inode = next(
-            (step.inode for step in self.steps if step.target == source), None
-        ) or _inode(source)
+        inode = next((step.inode for step in self.steps if step.target == source), None) or _inode(
+            source
+        )
         os.replace(source, target)
         for step in self.steps:  # the temporary name no longer exists
             if step.kind == "temporary" and step.target == source:

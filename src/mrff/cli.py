@@ -174,7 +174,9 @@ def _run(argv: Sequence[str] | None) -> int:
     command = arguments.command
 
     def one_line_warning(message, category, filename, lineno, file=None, line=None):
-        print(f"mrff {command}: warning: {_one_line(message)} ({category.__name__})", file=sys.stderr)
+        print(
+            f"mrff {command}: warning: {_one_line(message)} ({category.__name__})", file=sys.stderr
+        )
 
     def terminate(signum, frame):  # SIGTERM unwinds like Ctrl-C: outputs are cleaned up
         raise KeyboardInterrupt

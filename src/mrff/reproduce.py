@@ -10,8 +10,9 @@ Two steps, kept apart so that the numbers can be used without writing anything:
   of the precompensator).
 - :func:`reproduce` writes ``results.json``, the figures (PNG and SVG) and ``report.md``
   into a folder, all or nothing: it builds a hidden temporary folder and moves its files
-  into place only when everything succeeded, never touching files it did not write. The report is a list of :class:`Section` objects
-  (:func:`report_sections`); a new part of the study is one more section.
+  into place only when everything succeeded, never touching files it did not write. The
+  report is a list of :class:`Section` objects (:func:`report_sections`); a new part of
+  the study is one more section.
 
 Beyond the paper (each a section with its own key in ``results.json``): the feedback
 experiment with a Monte-Carlo sweep (``experiment=ExperimentOptions(...)``, keys
