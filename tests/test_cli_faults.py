@@ -183,19 +183,22 @@ def test_reproduce_refuses_root_and_working_directory(tmp_path, capsys, monkeypa
     assert snapshot(tmp_path) == {"work": None, "work/thesis.tex": b"precious"}
 
 
-@pytest.mark.parametrize("jobs", ["0", "-3", "x", "1.5", "9" * 5000])
-def test_jobs_must_be_a_positive_integer(tmp_path, capsys, jobs):
+@pytest.mark.parametrize(
+    ("jobs", "message"),
+    [
+        ("0", "--jobs must be >= 1"),
+        ("-3", "--jobs must be >= 1"),
+        ("x", "invalid int value: 'x'"),
+        ("1.5", "invalid int value: '1.5'"),
+        ("9" * 5000, "invalid int value"),
+    ],
+)
+def test_jobs_must_be_a_positive_integer(tmp_path, capsys, jobs, message):
+    # --jobs 300 is valid: the sweep caps the worker processes by the work and the CPUs
     out = tmp_path / "out"
     code, lines = _run(["reproduce", "--out", str(out), "--experiment", "--jobs", jobs], capsys)
-    _one_error_line(lines, code, "--jobs: must be a positive integer")
+    _one_error_line(lines, code, message)
     assert not out.exists()
-
-
-def test_jobs_300_is_a_valid_request():
-    # the sweep caps the worker processes by the work and the CPUs itself
-    from mrff._cli_reproduce import _positive_integer
-
-    assert _positive_integer("300") == 300
 
 
 # ---- reproduce into a folder with foreign files ------------------------------------------------

@@ -19,16 +19,6 @@ _DEFAULT_INDICES = "2,2"
 _DEFAULT_SAMPLES = 100
 
 
-def _positive_integer(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer such as 2, got {text!r}")
-    return value
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out",
@@ -87,7 +77,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     beyond.add_argument(
         "--jobs",
         metavar="N",
-        type=_positive_integer,
+        type=int,
         default=None,
         help="worker processes for the sweep (default 1; the numbers do not depend on it; "
         "needs --experiment)",
