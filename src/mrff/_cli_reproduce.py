@@ -24,8 +24,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--out",
         metavar="DIR",
         default=None,
-        help="output folder (default: ./mrff-results); replaced only if it was written by "
-        "mrff reproduce",
+        help="output folder (default: ./mrff-results); an existing one is written into only "
+        "if it holds nothing but an earlier run's results (see --merge)",
+    )
+    parser.add_argument(
+        "--merge",
+        action="store_true",
+        help="write into an existing --out folder that also holds other files; they are left "
+        "untouched (one named like an output is refused)",
     )
     parser.add_argument(
         "--T-u",
@@ -153,7 +159,11 @@ def run(arguments: argparse.Namespace) -> int:
     )
     command += "".join(
         flag
-        for flag, on in ((" --experiment", arguments.experiment), (" --six-dof", arguments.six_dof))
+        for flag, on in (
+            (" --experiment", arguments.experiment),
+            (" --six-dof", arguments.six_dof),
+            (" --merge", arguments.merge),
+        )
         if on
     )
     result = reproduce(
@@ -163,6 +173,7 @@ def run(arguments: argparse.Namespace) -> int:
         six_dof=arguments.six_dof,
         progress=progress,
         command=command,
+        merge=arguments.merge,
     )
     print(f"wrote {len(result.files)} files to {result.directory}")
     print(f"open {result.directory / 'report.md'}")
