@@ -2,14 +2,29 @@
 
 A Python loop over 10^6 samples takes seconds. Here the samples are cut into blocks of
 ``L``: a short loop runs over the block boundaries only, and then every state inside every
-block comes from one batched product with the precomputed powers ``[Phi^j]`` and the
-block-Toeplitz impulse response ``[Phi^(j-1-i) Gamma]``. Each state is then a sum of at
-most ``L`` products with matrices formed by repeated multiplication, so the result agrees
-with the plain recursion to round-off (no modal diagonalization, which would lose digits
-when the eigenvectors are ill-conditioned).
+block comes from one batched product with the powers ``[Phi^j]`` and the block-Toeplitz
+impulse response ``[Phi^(j-1-i) Gamma]``. No modal diagonalization is used (it would lose
+digits when the eigenvectors are ill-conditioned).
+
+Why the powers are computed in double-double
+--------------------------------------------
+The boundary recursion ``x[(b+1)L] = Phi^L x[bL] + f_b`` runs over ``K / L`` steps (and,
+nested, over ``K / L^2`` steps with ``Phi^(L^2)``, ...). A ``Phi^L`` formed by ``L``
+rounded products differs from the exact power of the double matrix ``Phi`` by a *fixed*
+``delta ~ L eps``; on an undamped plant (a double integrator, an undamped mode) nothing
+damps that error, so it adds up coherently, ``(K / L) delta ~ K eps``: 1.7e-12 of the
+state after 2x10^5 samples of an undamped 50 Hz mode, where the plain loop, whose
+roundings are independent from step to step, stays at 5e-14 (about ``sqrt(K) eps``).
+So the powers are formed as unevaluated sums ``hi + lo`` of two doubles, with error-free
+matrix products (Ozaki's splitting, :func:`_dd_product`), accurate to ``~2^-72``; the
+boundary steps apply ``hi + lo``, and the states inside a block use ``hi``, the correctly
+rounded power, whose error does not propagate beyond its block. The error is then a few
+``eps`` per level of nesting plus the independent roundings of the steps: no drift.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -17,6 +32,10 @@ __all__ = ["propagate", "propagate_sequential"]
 
 #: Longest loop over block boundaries; longer ones are cut into blocks again.
 _LOOP_LIMIT = 256
+
+#: Bits of each factor that the slices of :func:`_slices` capture in total: what is left,
+#: and the slice products below it, are ``<= 2^-72`` of the largest entries (``1e-6 eps``).
+_CAPTURED_BITS = 72
 
 
 def _block_length(n: int, m: int, K: int) -> int:
@@ -26,6 +45,109 @@ def _block_length(n: int, m: int, K: int) -> int:
     return max(1, min(length, K))
 
 
+# ---- error-free products (double-double powers) --------------------------------------------
+def _two_sum(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``s + e == a + b`` exactly with ``s = fl(a + b)`` (Knuth's TwoSum, no branches)."""
+    s = a + b
+    b_virtual = s - a
+    e = (a - (s - b_virtual)) + (b - b_virtual)
+    return s, e
+
+
+def _slice_count(inner: int) -> tuple[int, int]:
+    """``(beta, count)`` of :func:`_slices` for an inner dimension ``inner``."""
+    beta = math.ceil((53 + math.log2(max(inner, 1))) / 2)
+    return beta, math.ceil(_CAPTURED_BITS / (52 - beta))
+
+
+def _slices(matrix: np.ndarray, axis: int) -> list[np.ndarray]:
+    """Split ``matrix`` into ``sum(slices)`` such that every product of a row slice of the
+    left factor and a column slice of the right factor is computed exactly by BLAS.
+
+    Ozaki et al., "Error-free transformations of matrix multiplication by using fast
+    routines of matrix multiplication", Numer. Algorithms 59 (2012): with
+    ``sigma = 2^(e + beta)`` (``2^e`` above the largest entry of the row or column, taken
+    along ``axis``, the summation index), ``(a + sigma) - sigma`` keeps the leading
+    ``52 - beta`` bits of ``a`` on a grid common to the row; with
+    ``beta = ceil((53 + log2 n) / 2)`` the ``n`` products of two such slices and all their
+    partial sums are integers on a common grid below ``2^53``: no rounding, in any
+    summation order (FMA included). Slice ``s`` is at most ``2^(-(52 - beta) s)`` of the
+    largest entry; ``count`` slices capture :data:`_CAPTURED_BITS` bits.
+    """
+    beta, count = _slice_count(matrix.shape[axis])
+    rest = matrix
+    slices = []
+    for _ in range(count):
+        largest = np.abs(rest).max(axis=axis, keepdims=True)
+        _, exponent = np.frexp(largest)  # largest < 2^exponent (exponent 0 for a zero row)
+        sigma = np.ldexp(1.0, exponent + beta)
+        high = (rest + sigma) - sigma
+        slices.append(high)
+        rest = rest - high  # exact: high holds the leading bits of rest
+    return slices
+
+
+#: Above this magnitude the slicing constant ``2^(e + beta)`` would overflow.
+_SLICEABLE = 2.0**900
+
+
+def _dd_product(
+    left_hi: np.ndarray,
+    left_lo: np.ndarray,
+    left_slices: list[np.ndarray],
+    right_hi: np.ndarray,
+    right_lo: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(left_hi + left_lo) @ (right_hi + right_lo)`` as ``hi + lo``, to ``~2^-72`` of
+    ``|left| |right|`` (``right`` may be a stack of matrices).
+
+    The product of the leading slices is exact and the largest term; every other slice
+    product is exact too but at most ``2^-20`` of it, so those and the cross terms with
+    the ``lo`` parts (``~eps`` of the product) are summed in plain double, and one
+    error-free sum (Knuth's TwoSum) joins the two. Factors too large to slice (a plant
+    whose states overflow anyway) get the plain product.
+    """
+    if not np.abs(right_hi).max() < _SLICEABLE:  # also for NaN
+        return left_hi @ right_hi, np.zeros(np.broadcast_shapes(left_hi.shape, right_hi.shape))
+    right_slices = _slices(right_hi, axis=-2)
+    count = len(left_slices)
+    leading = left_slices[0] @ right_slices[0]
+    rest = left_hi @ right_lo + left_lo @ right_hi
+    # slice pairs whose numbers add up past count are below 2^-72 of the product: dropped
+    for s, left_slice in enumerate(left_slices):
+        for right_slice in right_slices[1 if s == 0 else 0 : count - s]:
+            rest = rest + left_slice @ right_slice
+    return _two_sum(leading, rest)
+
+
+def _dd_powers(base_hi: np.ndarray, base_lo: np.ndarray, L: int) -> tuple[np.ndarray, ...]:
+    """``base^j = hi[j] + lo[j]`` for ``j = 0..L``, shapes ``(L + 1, n, n)``, each to
+    ``~2^-72`` relative (``hi[j]`` is ``base^j`` rounded to double).
+
+    By doubling: from the powers ``0..c``, ``base^(c+i) = base^c base^i`` for all
+    ``i <= c`` in one batched product, so ``log2 L`` rounds instead of ``L`` products.
+    """
+    n = base_hi.shape[0]
+    hi = np.empty((L + 1, n, n))
+    lo = np.zeros((L + 1, n, n))
+    hi[0] = np.eye(n)
+    hi[1], lo[1] = base_hi, base_lo
+    if n == 0 or not np.abs(base_hi).max() < _SLICEABLE:  # nothing to slice, or overflow
+        for j in range(2, L + 1):
+            hi[j] = base_hi @ hi[j - 1]
+        return hi, lo
+    known = 1
+    while known < L:
+        new = min(known, L - known)
+        left_slices = _slices(hi[known], axis=-1)
+        hi[known + 1 : known + new + 1], lo[known + 1 : known + new + 1] = _dd_product(
+            hi[known], lo[known], left_slices, hi[1 : new + 1], lo[1 : new + 1]
+        )
+        known += new
+    return hi, lo
+
+
+# ---- the recursion -------------------------------------------------------------------------
 def propagate(
     Phi: np.ndarray, Gamma: np.ndarray, u: np.ndarray, x0: np.ndarray, *, block: int | None = None
 ) -> np.ndarray:
@@ -43,37 +165,57 @@ def propagate(
     Returns
     -------
     ndarray of shape (K + 1, n)
+
+    Notes
+    -----
+    The result agrees with the recursion evaluated exactly (with the given double
+    ``Phi`` and ``Gamma``) to a few ``eps`` of the state scale per level of nesting, plus
+    independent roundings of at most a few hundred boundary steps; the error does not grow
+    like ``K eps`` on undamped plants (see the module notes).
     """
     n, m = Gamma.shape
     K = u.shape[0]
     if K == 0:
         return x0[None, :].copy()
     L = _block_length(n, m, K) if block is None else max(2, min(int(block), K))
+    return _propagate(Phi, np.zeros_like(Phi), Gamma, u, x0, L)
+
+
+def _propagate(
+    Phi_hi: np.ndarray,
+    Phi_lo: np.ndarray,
+    Gamma: np.ndarray,
+    u: np.ndarray,
+    x0: np.ndarray,
+    L: int,
+) -> np.ndarray:
+    """:func:`propagate` with ``Phi = Phi_hi + Phi_lo`` given in double-double."""
+    n, m = Gamma.shape
+    K = u.shape[0]
+    L = max(1, min(L, K))
     blocks = -(-K // L)
     padded = np.zeros((blocks * L, m))
     padded[:K] = u
     U = padded.reshape(blocks, L * m)  # row b: u[bL], ..., u[bL + L - 1]
 
-    # powers[j] = Phi^j for j = 0..L; responses[j] = Phi^j Gamma for j = 0..L-1
-    powers = np.empty((L + 1, n, n))
-    powers[0] = np.eye(n)
-    for j in range(1, L + 1):
-        powers[j] = Phi @ powers[j - 1]
+    # powers[j] = Phi^j (correctly rounded) for j = 0..L; responses[j] = Phi^j Gamma
+    powers, powers_lo = _dd_powers(Phi_hi, Phi_lo, L)
     responses = powers[:L] @ Gamma
 
     # block boundaries: x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i]
     to_boundary = responses[::-1].transpose(1, 0, 2).reshape(n, L * m)
     forced = U @ to_boundary.T  # (blocks, n)
-    Phi_L = powers[L]
+    Phi_L, Phi_L_lo = powers[L], powers_lo[L]
     if blocks > _LOOP_LIMIT:
         # the boundary recursion has the same form (Phi^L, I, forced): recurse on it, so
         # no Python loop is longer than a few hundred steps
-        boundary = propagate(Phi_L, np.eye(n), forced, x0, block=L)
+        boundary = _propagate(Phi_L, Phi_L_lo, np.eye(n), forced, x0, L)
     else:
         boundary = np.empty((blocks + 1, n))
         boundary[0] = x0
         for b in range(blocks):
-            boundary[b + 1] = Phi_L @ boundary[b] + forced[b]
+            x = boundary[b]
+            boundary[b + 1] = Phi_L @ x + (Phi_L_lo @ x + forced[b])
 
     # in-block states: x[bL + j] = Phi^j x[bL] + sum_{i<j} Phi^(j-1-i) Gamma u[bL+i]
     toeplitz = np.zeros((L, n, L, m))
@@ -86,7 +228,8 @@ def propagate(
     if K % L == 0:
         states[K] = boundary[-1]
     else:  # the boundary after the padded block saw zeros past K: step once instead
-        states[K] = Phi @ states[K - 1] + Gamma @ u[K - 1]
+        last = states[K - 1]
+        states[K] = Phi_hi @ last + (Phi_lo @ last + Gamma @ u[K - 1])
     return states
 
 

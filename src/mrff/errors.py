@@ -84,3 +84,8 @@ class MRFFWarning(UserWarning):
 
 class IllConditionedWarning(MRFFWarning):
     """A matrix that mrff solves with is ill-conditioned: digits of the result are lost."""
+
+
+class SimulationOverflowWarning(MRFFWarning):
+    """A simulated state or output overflows double precision (an unstable plant over a long
+    horizon): the result is infinite or NaN from the instant the message names on."""
