@@ -210,7 +210,8 @@ def simulate(
     T_u = signal.T_u
     u = np.asarray(signal.values)
     t_start = float(signal.times[0])
-    Phi, Gamma = zoh_matrices(A, B, T_u)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+        Phi, Gamma = zoh_matrices(A, B, T_u)
     if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
         raise NonFiniteError(
             f"the ZOH matrices expm(A T_u) over T_u = {T_u:g} s are not finite "
