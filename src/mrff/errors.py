@@ -17,9 +17,11 @@ __all__ = [
     "MRFFError",
     "MRFFTypeError",
     "MRFFWarning",
+    "MissingFileError",
     "NonFiniteError",
     "ParameterError",
     "RealizationMismatchError",
+    "SimulationOverflowWarning",
     "SmoothnessError",
     "UnsupportedPlantError",
 ]
@@ -91,3 +93,8 @@ class MissingFileError(FileFormatError, FileNotFoundError):
 
     Both an :class:`MRFFError` (its message names the file and what to do) and a
     ``FileNotFoundError``, so code that catches the latter keeps working."""
+
+
+class SimulationOverflowWarning(MRFFWarning):
+    """A simulated state or output overflows double precision (an unstable plant over a long
+    horizon): the result is infinite or NaN from the instant the message names on."""
