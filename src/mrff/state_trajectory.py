@@ -392,6 +392,14 @@ def _series(J: np.ndarray, start: np.ndarray, forced: np.ndarray, terms: int) ->
     return v
 
 
+def _taylor_step(J: np.ndarray, length: float, terms: int) -> np.ndarray:
+    """``sum_{q < terms} (J length)^q / q!``: the homogeneous step of :func:`_series` over
+    ``length`` (the same truncated series the pieces evaluate, not ``expm``)."""
+    k = J.shape[0]
+    rows = _series(J, np.eye(k), np.zeros((k, 1, k)), terms)
+    return _horner(rows, np.full(k, length)).T
+
+
 def _derivative_series(inputs: np.ndarray, order: int) -> np.ndarray:
     """Taylor coefficients of ``y^(order)`` from those of ``y`` (both ``(S, d + 1, m)``)."""
     degree = inputs.shape[1] - 1
@@ -525,9 +533,8 @@ class StateTrajectory:
         widths = np.diff(breakpoints)
         lowest = np.array(reference.coefficients)[::-1]  # (d + 1, K, m), lowest power first
         self._breakpoints = breakpoints
-        Q0 = -_steady_map(core.J, core.G1)
-        self._x_initial = (core.fast[0] + core.X_slow @ Q0) @ reference.initial_value
-        self._x_final = (core.fast[0] + core.X_slow @ Q0) @ reference.final_value
+        self._x_initial = core.fast[0] @ reference.initial_value
+        self._x_final = core.fast[0] @ reference.final_value
         if k == 0:
             # no zero dynamics: x_d is the polynomial part alone, on the reference's pieces
             inputs = _taylor_shift(lowest, np.arange(widths.size), np.zeros(widths.size))
@@ -539,6 +546,12 @@ class StateTrajectory:
         # fast anti-stable] (ordered real Schur forms, Sylvester decoupling)
         blocks, to_eta, from_eta = _blocks(core.J, core.G1, lowest, widths)
         X_eta, G_eta = core.X_slow @ from_eta, to_eta @ core.G1
+        # the steady states from the same decoupled (balanced) blocks the pieces use: an
+        # unbalanced J (e.g. a modal beam, ||J|| ~ w_max^2) would lose cond(J) digits, and
+        # the held values would not meet the pieces' ends
+        Q0 = -_steady_map(scipy.linalg.block_diag(*blocks), G_eta)
+        self._x_initial = self._x_initial + X_eta @ (Q0 @ reference.initial_value)
+        self._x_final = self._x_final + X_eta @ (Q0 @ reference.final_value)
         slow = blocks[0].shape[0] + blocks[1].shape[0]
         fast_part = _FastPart(
             *blocks[2:],
@@ -641,7 +654,7 @@ class StateTrajectory:
                 _series(T11, np.zeros((piece.size, stable)), forced_left[:, :, block], terms),
                 lengths,
             )
-            steps = [scipy.linalg.expm(T11 * (w / c)) for w, c in zip(widths, counts, strict=True)]
+            steps = [_taylor_step(T11, w / c, terms) for w, c in zip(widths, counts, strict=True)]
             state = -initial_gap[block]
             for index in range(piece.size):
                 start[index, block] = state
@@ -653,7 +666,7 @@ class StateTrajectory:
                 _series(T22, np.zeros((piece.size, k - stable)), forced_right[:, :, block], terms),
                 -lengths,
             )
-            steps = [scipy.linalg.expm(-T22 * (w / c)) for w, c in zip(widths, counts, strict=True)]
+            steps = [_taylor_step(T22, -w / c, terms) for w, c in zip(widths, counts, strict=True)]
             state = -final_gap[block]  # delta(t_s-) at the right end
             for index in range(piece.size - 1, -1, -1):
                 start[index, block] = steps[piece[index]] @ state + forced[index]
