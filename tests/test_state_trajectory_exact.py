@@ -64,11 +64,23 @@ def mp_state_trajectory(xd, t):
         k, m = core.G1.shape
         breaks = [mp.mpf(float(b)) for b in reference.breakpoints]
         pieces = len(breaks) - 1
-        raw = np.asarray(reference.coefficients)
-        d = raw.shape[0] - 1
-        # y on piece j, output i, lowest power first
+        # y on piece j, output i, lowest power first in t - t_j: from the reference's
+        # normalized Bernstein coefficients (its exact data), converted at 50 digits
+        bernstein = np.asarray(reference.bernstein)
+        d = bernstein.shape[0] - 1
         y = [
-            [[mp.mpf(float(raw[d - q, j, i])) for q in range(d + 1)] for i in range(m)]
+            [
+                [
+                    mp.binomial(d, q)
+                    * sum(
+                        (-1) ** (q - r) * mp.binomial(q, r) * mp.mpf(float(bernstein[r, j, i]))
+                        for r in range(q + 1)
+                    )
+                    / (breaks[j + 1] - breaks[j]) ** q
+                    for q in range(d + 1)
+                ]
+                for i in range(m)
+            ]
             for j in range(pieces)
         ]
         y0 = [mp.mpf(float(v)) for v in reference.initial_value]

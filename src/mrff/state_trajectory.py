@@ -52,6 +52,7 @@ from mrff._validate import positive_scalar, read_only, times_array
 from mrff.errors import (
     DimensionError,
     MRFFTypeError,
+    NonFiniteError,
     ParameterError,
     SmoothnessError,
     UnsupportedPlantError,
@@ -285,8 +286,8 @@ class _FastPart:
     anchors, so no sub-interval grid: they are evaluated per instant by a
     :class:`~mrff._propagator.Propagator`."""
 
-    def __init__(self, Ts, Tu, G, X, lowest, widths, breakpoints, initial, final):
-        degree = lowest.shape[0] - 1
+    def __init__(self, Ts, Tu, G, X, reference, widths, breakpoints, initial, final):
+        degree = reference.degree
         stable = Ts.shape[0]
         self.size = stable + Tu.shape[0]
         self.breakpoints = breakpoints
@@ -296,8 +297,8 @@ class _FastPart:
         self.stable, self.unstable = Propagator(Ts, self.X_stable), Propagator(Tu, X[:, stable:])
         pieces = widths.size
         full = np.full(pieces, degree)
-        left = _taylor_shift(lowest, np.arange(pieces), np.zeros(pieces))
-        right = _taylor_shift(lowest, np.arange(pieces), widths)
+        left = _taylor_shift(reference, np.arange(pieces), np.zeros(pieces))
+        right = _taylor_shift(reference, np.arange(pieces), widths)
         at_start, at_end = _particular_value(Q, left, full), _particular_value(Q, right, full)
         initial_gap = _particular_value(Q, left[:1] - _constant(initial, left.shape), full[:1])[0]
         final_gap = _particular_value(Q, right[-1:] - _constant(final, right.shape), full[:1])[0]
@@ -330,21 +331,42 @@ class _FastPart:
         )
 
 
-def _taylor_shift(lowest: np.ndarray, piece: np.ndarray, offset: np.ndarray) -> np.ndarray:
+def _taylor_shift(reference: Reference, piece: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """Taylor coefficients of the reference at ``breakpoints[piece] + offset``.
 
-    ``lowest`` holds the pieces' coefficients lowest power first, shape ``(d + 1, K, m)``;
-    the result, shape ``(len(piece), d + 1, m)``, holds ``y^(i)(t_s) / i!`` from the
-    polynomial of ``piece[s]`` (right-hand values at the start of a piece)."""
-    degree = lowest.shape[0] - 1
-    own = lowest[:, piece]  # (d + 1, S, m)
-    result = np.zeros((piece.size, degree + 1, lowest.shape[2]))
-    for order in range(degree + 1):
-        total = np.zeros((piece.size, lowest.shape[2]))
-        for power in range(degree, order - 1, -1):  # Horner in the offset
-            total = total * offset[:, None] + own[power] * math.comb(power, order)
-        result[:, order] = total
+    The result, shape ``(len(piece), d + 1, m)``, holds ``y^(i)(t_s) / i!`` from the
+    polynomial of ``piece[s]`` (``offset = width``: its left limit at the piece's end),
+    evaluated from the reference's normalized Bernstein form (stable at any order; a Taylor
+    shift of the power coefficients in ``t`` would cancel like ``sum |c_j| h^j``)."""
+    widths = np.diff(np.asarray(reference.breakpoints))
+    tau = np.clip(offset / widths[piece], 0.0, 1.0)
+    result = np.zeros((piece.size, reference.degree + 1, reference.n_outputs))
+    for order in range(reference.degree + 1):
+        result[:, order] = reference._pieces(piece, tau, order) / math.factorial(order)
     return result
+
+
+def _reference_counts(reference: Reference) -> np.ndarray:
+    """Sub-intervals per piece so that x_d's power basis on each is well conditioned: on
+    a sub-interval of ``sigma`` of a piece, the Taylor terms of a degree-``d`` polynomial
+    are at most ``C(d, i) (2 sigma)^i max|b|`` (``b`` its Bernstein coefficients), their
+    sum ``(1 + 2 sigma)^d max|b|``; ``sigma`` keeps that within 16 ``max|b|``."""
+    degree = reference.degree
+    if degree == 0:
+        return np.ones(np.asarray(reference.breakpoints).size - 1, dtype=np.int64)
+    sigma = 0.5 * (16.0 ** (1.0 / degree) - 1.0)
+    count = max(1, math.ceil(1.0 / sigma))
+    return np.full(np.asarray(reference.breakpoints).size - 1, count, dtype=np.int64)
+
+
+def _grid(breakpoints: np.ndarray, counts: np.ndarray):
+    """Equal sub-intervals, ``counts[j]`` on piece ``j``: their piece, starts and the grid."""
+    widths = np.diff(breakpoints)
+    piece = np.repeat(np.arange(widths.size), counts)
+    first = np.cumsum(counts) - counts
+    within = np.arange(piece.size) - np.repeat(first, counts)
+    starts = breakpoints[piece] + widths[piece] * (within / counts[piece])
+    return piece, starts, np.append(starts, breakpoints[-1])
 
 
 def _polynomial_part(fast: np.ndarray, inputs: np.ndarray) -> np.ndarray:
@@ -468,6 +490,17 @@ def _horner(v: np.ndarray, tau: np.ndarray) -> np.ndarray:
     return total
 
 
+def _finite(values: np.ndarray, name: str) -> np.ndarray:
+    """``values``, or NonFiniteError if any is NaN or infinite (never a silent NaN)."""
+    if not np.all(np.isfinite(values)):
+        raise NonFiniteError(
+            f"{name} is not finite at some instants (it overflows a float): the reference's "
+            "derivatives or the plant's scale exceed the float range; rescale the plant's "
+            "units or use a longer, gentler reference"
+        )
+    return values
+
+
 class StateTrajectory:
     """The state trajectory ``x_d(t)`` and input ``u_d(t)`` for one plant and reference.
 
@@ -536,9 +569,11 @@ class StateTrajectory:
         self._x_initial = core.fast[0] @ reference.initial_value
         self._x_final = core.fast[0] @ reference.final_value
         if k == 0:
-            # no zero dynamics: x_d is the polynomial part alone, on the reference's pieces
-            inputs = _taylor_shift(lowest, np.arange(widths.size), np.zeros(widths.size))
-            self._set_polynomial(_polynomial_part(core.fast, inputs), breakpoints)
+            # no zero dynamics: x_d is the polynomial part alone, on sub-intervals short
+            # enough for its power basis (_reference_counts)
+            piece, starts, grid = _grid(breakpoints, _reference_counts(reference))
+            inputs = _taylor_shift(reference, piece, starts - breakpoints[piece])
+            self._set_polynomial(_polynomial_part(core.fast, inputs), grid)
             self._stable = self._unstable = self._fast = None
             self.preactuation, self.start = 0.0, float(breakpoints[0])
             return
@@ -557,7 +592,7 @@ class StateTrajectory:
             *blocks[2:],
             G_eta[slow:],
             X_eta[:, slow:],
-            lowest,
+            reference,
             widths,
             breakpoints,
             reference.initial_value,
@@ -605,7 +640,8 @@ class StateTrajectory:
         Q = -M[1:]
         kept = _particular_orders(M, lowest, widths)
         norm = max(np.linalg.norm(block, 1) if block.size else 0.0 for block in (T11, T22))
-        counts = np.maximum(1, np.ceil(norm * widths / _THETA)).astype(np.int64)
+        counts = np.maximum(_reference_counts(reference), np.ceil(norm * widths / _THETA))
+        counts = counts.astype(np.int64)
         piece = np.repeat(np.arange(widths.size), counts)
         first = np.cumsum(counts) - counts  # the sub-interval starting each piece
         within = np.arange(piece.size) - np.repeat(first, counts)
@@ -613,8 +649,8 @@ class StateTrajectory:
         grid = np.append(starts, breakpoints[-1])
         lengths = np.diff(grid)
         terms = _series_terms(norm * lengths.max(), degree)
-        left = _taylor_shift(lowest, piece, starts - breakpoints[piece])
-        right = _taylor_shift(lowest, piece, grid[1:] - breakpoints[piece])
+        left = _taylor_shift(reference, piece, starts - breakpoints[piece])
+        right = _taylor_shift(reference, piece, grid[1:] - breakpoints[piece])
         forced_left = np.zeros((piece.size, degree + 1, k))
         forced_right = np.zeros((piece.size, degree + 1, k))
         coefficients = np.zeros((piece.size, max(terms, degree + 1), self.n_states))
@@ -730,14 +766,19 @@ class StateTrajectory:
             reference, ``x_d'`` is the right-hand value.
         """
         t = times_array(t)
-        if isinstance(derivative, bool) or derivative not in (0, 1):
+        if (
+            isinstance(derivative, bool)
+            or not isinstance(derivative, (int, np.integer))
+            or derivative not in (0, 1)
+        ):
             raise ParameterError(f"derivative must be 0 or 1, got {derivative!r}")
         if t.size > 1 and np.any(t[1:] < t[:-1]):
             order = np.argsort(t, kind="stable")
             result = np.empty((t.size, self.n_states))
             result[order] = self._sorted(t[order], derivative)
-            return result
-        return self._sorted(t, derivative)
+        else:
+            result = self._sorted(t, derivative)
+        return _finite(result, "x_d'" if derivative else "x_d")
 
     def _sorted(self, t: np.ndarray, derivative: int) -> np.ndarray:
         """``x_d`` (or ``x_d'``) at nondecreasing instants: contiguous runs before the
@@ -763,13 +804,41 @@ class StateTrajectory:
             result[early:first] += self._unstable.apply(tau, self._unstable_tail, derivative)
         return result
 
+    def __getstate__(self) -> dict:
+        # python-control's StateSpace does not pickle (a lambda in its __init__): store
+        # its matrices and labels and rebuild it
+        state = dict(self.__dict__)
+        plant = state.pop("plant")
+        A, B, C, D = plant_matrices(plant)
+        state["_plant_data"] = {
+            "matrices": (A, B, C, D),
+            "inputs": list(plant.input_labels),
+            "outputs": list(plant.output_labels),
+            "states": list(plant.state_labels),
+            "name": plant.name,
+        }
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        data = state.pop("_plant_data")
+        state["plant"] = control.ss(
+            *data["matrices"],
+            inputs=data["inputs"],
+            outputs=data["outputs"],
+            states=data["states"],
+            name=data["name"],
+        )
+        for key in ("orders", "zeros"):
+            state[key] = read_only(state[key])  # pickling drops the read-only flag
+        self.__dict__.update(state)
+
     def input(self, t) -> np.ndarray:
         """The continuous-time input ``u_d(t) = B^+ (x_d' - A x_d)``, shape ``(len(t), m)``,
         in the plant's input units; ``x_d' - A x_d`` lies in the range of ``B`` exactly."""
         t = times_array(t)
         residual = self(t, derivative=1) - self(t) @ self._A.T
         U, singular_values, Vt = self._B_factors
-        return ((residual @ U) / singular_values[None, :]) @ Vt
+        return _finite(((residual @ U) / singular_values[None, :]) @ Vt, "u_d")
 
     def __repr__(self) -> str:
         return (
