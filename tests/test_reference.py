@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+import math
+import pickle
+
 import numpy as np
 import pytest
 import scipy.interpolate
@@ -12,8 +16,10 @@ from mrff.errors import DimensionError, MRFFTypeError, NonFiniteError, Parameter
 from mrff.reference import Reference, rest_to_rest_polynomial
 
 
+@functools.cache
 def _symbolic_move(order: int):
-    """The rest-to-rest polynomial derived in sympy from its boundary conditions."""
+    """The rest-to-rest polynomial derived in sympy from its boundary conditions (a linear
+    system in the coefficients, solved in rationals)."""
     s = sympy.symbols("s")
     k = (order - 1) // 2
     coefficients = sympy.symbols(f"a0:{order + 1}")
@@ -22,7 +28,15 @@ def _symbolic_move(order: int):
     for derivative in range(1, k + 1):
         equations.append(sympy.diff(polynomial, s, derivative).subs(s, 0))
         equations.append(sympy.diff(polynomial, s, derivative).subs(s, 1))
-    solution = sympy.solve(equations, coefficients)
+    solution = sympy.solve_linear_system(
+        sympy.Matrix(
+            [
+                [e.coeff(c) for c in coefficients] + [-e.subs(dict.fromkeys(coefficients, 0))]
+                for e in equations
+            ]
+        ),
+        *coefficients,
+    )
     return s, sympy.expand(polynomial.subs(solution))
 
 
@@ -144,3 +158,91 @@ def test_derivatives_at_one_sided():
 def test_bad_input(call, error, match):
     with pytest.raises(error, match=match):
         call()
+
+
+# ---- normalized time: exact holds, continuity at any order and duration ------------------
+DURATIONS = [5.0, 0.02, 3e-3, 7.3e3]
+
+
+def _bernstein_move(order: int) -> sympy.Poly:
+    """The rest-to-rest polynomial in rationals, ``sum_{i > k} C(d, i) s^i (1 - s)^(d - i)``
+    (sympy ``Poly``); its boundary conditions are checked where it is used."""
+    s = sympy.symbols("s")
+    k = (order - 1) // 2
+    terms = sum(
+        sympy.binomial(order, i) * s**i * (1 - s) ** (order - i) for i in range(k + 1, order + 1)
+    )
+    return sympy.Poly(sympy.expand(terms), s)
+
+
+def _exact_continuity(order: int) -> int:
+    """Continuity of the rest-to-rest polynomial at its ends, counted exactly in rationals."""
+    polynomial = _bernstein_move(order)
+    assert polynomial.eval(0) == 0 and polynomial.eval(1) == 1
+    k = 0
+    while all(polynomial.diff((polynomial.gens[0], k + 1)).eval(end) == 0 for end in (0, 1)):
+        k += 1
+    return k
+
+
+@pytest.mark.parametrize("order", range(3, 22, 2))
+def test_continuity_of_every_order_and_duration_against_sympy(order):
+    expected = _exact_continuity(order)
+    assert expected == (order - 1) // 2
+    for duration in DURATIONS:
+        move = mrff.point_to_point([1.0, -3e-4], duration, order=order, t0=0.1)
+        np.testing.assert_array_equal(move.continuity, expected)
+        # the same move given as power coefficients in t (rounded), and as a PPoly
+        again = Reference(move.breakpoints, move.coefficients)
+        np.testing.assert_array_equal(again.continuity, expected)
+        np.testing.assert_array_equal(Reference.from_ppoly(move.ppoly).smoothness, expected)
+
+
+@pytest.mark.parametrize("order", [23, 31, 39])
+def test_high_orders_are_exact(order):
+    """Beyond the power basis' reach (order 41 once ended at 0): values against rationals."""
+    polynomial = _bernstein_move(order)
+    assert _exact_continuity(order) == (order - 1) // 2
+    move = mrff.point_to_point(1.0, 1.0, order=order)
+    np.testing.assert_array_equal(move.continuity, (order - 1) // 2)
+    tau = [sympy.Rational(v) for v in (0, 1, 37, 50, 90, 999)]
+    tau = [v / 1000 if v > 1 else v for v in tau]
+    for derivative in (0, 1, 2):
+        exact = polynomial.diff((polynomial.gens[0], derivative)) if derivative else polynomial
+        expected = np.array([float(exact.eval(v)) for v in tau])
+        # de Casteljau on the j-th differences (|.| <= 2^j) times d!/(d-j)!: a few d
+        # round-offs of that scale
+        scale = 2.0**derivative * math.perm(order, derivative)
+        bound = 4 * (order + 1) * np.finfo(float).eps * scale
+        values = move(np.array([float(v) for v in tau]), derivative)[:, 0]
+        np.testing.assert_allclose(values, expected, rtol=0, atol=bound)
+    assert move([1.0, 2.0])[:, 0].tolist() == [1.0, 1.0]
+
+
+@pytest.mark.parametrize("duration", [*DURATIONS, 1e300, 1e-200])
+@pytest.mark.parametrize("stroke", [1e-4, 0.1, 3.3e-7])
+def test_holds_exactly_its_stroke(duration, stroke):
+    t0 = 0.25 * duration
+    move = mrff.point_to_point(stroke, duration, order=13, t0=t0)
+    after = t0 + duration * np.array([1.0, 1.5, 3.0])
+    assert np.all(move(after) == stroke)
+    assert np.all(move([0.0, t0]) == 0.0)
+    assert np.all(np.isfinite(move(t0 + duration * np.linspace(0, 1, 11))))
+
+
+def test_stack_merges_break_points_a_rounding_apart():
+    first = mrff.point_to_point(1.0, 0.3)
+    second = mrff.point_to_point(2.0, 0.2, t0=0.1)  # ends at 0.1 + 0.2 != 0.3
+    stacked = Reference.stack([first, second])
+    assert stacked.breakpoints.size == 3
+    np.testing.assert_array_equal(stacked.smoothness, [3, 3])
+
+
+def test_pickle_keeps_values_and_read_only_flags():
+    move = Reference.stack([mrff.point_to_point(1e-4, 0.02), mrff.point_to_point(2e-4, 0.01)])
+    again = pickle.loads(pickle.dumps(move))
+    t = np.linspace(-0.01, 0.03, 41)
+    np.testing.assert_array_equal(again(t, 2), move(t, 2))
+    np.testing.assert_array_equal(again.coefficients, move.coefficients)
+    for array in (again.breakpoints, again.bernstein, again.continuity, again.coefficients):
+        assert not array.flags.writeable
