@@ -7,9 +7,10 @@ series are time-major: ``reference(t)`` has shape ``(len(t), p)``.
 
 Each piece ``[t_k, t_{k+1}]`` is stored in normalized time ``tau = (t - t_k) / h_k`` in
 ``[0, 1]``, ``h_k = t_{k+1} - t_k``, in the Bernstein basis
-``B_{i,d}(tau) = C(d, i) tau^i (1 - tau)^(d - i)``. Values come from de Casteljau's
-algorithm (convex combinations: about ``d`` round-offs of the largest coefficient, at any
-order), the ``j``-th derivative from the ``j``-th differences of the coefficients times
+``B_{i,d}(tau) = C(d, i) tau^i (1 - tau)^(d - i)``. Values come from a Horner scheme in
+``tau / (1 - tau)`` (as stable as de Casteljau's algorithm: about ``d`` round-offs of the
+largest coefficient, at any order), the ``j``-th derivative from the ``j``-th differences
+of the coefficients times
 ``d! / (d - j)! h_k^-j``. A rest-to-rest move has the coefficients ``0`` and ``stroke``
 only, so it is zero before and holds exactly its stroke after the move, and its joins are
 judged exactly; for any reference, continuity at a break point is decided against an error
@@ -34,13 +35,11 @@ __all__ = ["Reference", "point_to_point", "rest_to_rest_polynomial"]
 # Reference.coefficients, the knot tables and state_trajectory use) exceed 2^53 and are no
 # longer exact integers times the stroke
 MAX_ORDER = 39
-# any reference: de Casteljau costs d^2 / 2 array passes per evaluation (a size guard)
+# any reference: a size guard (binomial weights up to C(101, 50) ~ 1e29 stay finite)
 MAX_DEGREE = 101
 # a piece must span at least this many float spacings of its break points, so that
 # instants inside it resolve tau = (t - t_k) / h_k to about 1e-6
 _RESOLUTION = 2.0**20
-# instants are evaluated in chunks of this many (bounded memory: (d + 1) x chunk x p)
-_CHUNK = 2**15
 
 
 def _default_names(count: int) -> tuple[str, ...]:
@@ -234,10 +233,7 @@ class Reference:
         result = np.zeros((tau.size, self.n_outputs))
         if derivative > self.degree or tau.size == 0:
             return result
-        coefficients = self._scaled_differences(derivative)
-        for begin in range(0, tau.size, _CHUNK):
-            chunk = slice(begin, begin + _CHUNK)
-            result[chunk] = _de_casteljau(coefficients[:, piece[chunk]], tau[chunk])
+        result = _bernstein_values(self._scaled_differences(derivative), piece, tau)
         if derivative:
             with np.errstate(over="ignore", under="ignore"):
                 factor = np.float_power(self._widths, -derivative)
@@ -472,7 +468,7 @@ def _checked_coefficients(coefficients, pieces: int) -> np.ndarray:
     if coefficients.shape[0] - 1 > MAX_DEGREE:
         raise ParameterError(
             f"coefficients have degree {coefficients.shape[0] - 1}; at most {MAX_DEGREE} is "
-            "supported (evaluation costs degree^2 array passes)"
+            "supported (a size guard)"
         )
     return coefficients
 
@@ -551,15 +547,38 @@ def _bernstein_to_power(reference: Reference) -> np.ndarray:
     return coefficients[::-1]
 
 
-def _de_casteljau(coefficients: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """``sum_i c[i] B_{i,d}(tau)`` for ``c`` of shape ``(d + 1, N, p)``, ``tau`` ``(N,)``
-    in [0, 1], by convex combinations; shape ``(N, p)``."""
-    work = np.array(coefficients)
-    weight = tau[:, None]
-    complement = 1.0 - weight
-    for size in range(work.shape[0] - 1, 0, -1):
-        work[:size] = complement * work[:size] + weight * work[1 : size + 1]
-    return work[0]
+def _bernstein_values(coefficients: np.ndarray, piece: np.ndarray, tau: np.ndarray):
+    """``sum_i c[i, piece] B_{i,d}(tau)`` for ``c`` of shape ``(d + 1, K, p)``, shape
+    ``(N, p)``: Horner in ``s = tau / (1 - tau)`` for ``tau <= 1/2`` and in
+    ``r = (1 - tau) / tau`` above (both in [0, 1]), scaled by ``(1 - tau)^d`` or
+    ``tau^d``. The error is a few ``d`` round-offs of ``sum_i |c_i| B_i(tau)``, as de
+    Casteljau's, in ``d`` array passes instead of ``d^2 / 2``; at ``tau = 1`` the value is
+    exactly ``c[d]``, at ``tau = 0`` exactly ``c[0]``."""
+    degree = coefficients.shape[0] - 1
+    single = coefficients.shape[1] == 1
+
+    def weighted(i: int, rows) -> np.ndarray:
+        block = coefficients[i, 0][None, :] if single else coefficients[i][piece[rows]]
+        return comb(degree, i) * block
+
+    result = np.empty((tau.size, coefficients.shape[2]))
+    for lower, rows in ((True, tau <= 0.5), (False, tau > 0.5)):
+        if not np.any(rows):
+            continue
+        x = tau[rows]
+        near, far = (1.0 - x, x) if lower else (x, 1.0 - x)  # near >= 1/2 >= far
+        ratio = (far / near)[:, None]
+        order = range(degree, -1, -1) if lower else range(degree + 1)
+        total = None
+        for i in order:
+            term = weighted(i, rows)
+            total = (
+                np.broadcast_to(term, (x.size, term.shape[1])).copy()
+                if total is None
+                else (total * ratio + term)
+            )
+        result[rows] = total * (near**degree)[:, None]
+    return result
 
 
 def _restrict(bernstein: np.ndarray, alpha: float, beta: float) -> np.ndarray:

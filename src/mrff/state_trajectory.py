@@ -492,7 +492,8 @@ def _horner(v: np.ndarray, tau: np.ndarray) -> np.ndarray:
 
 def _finite(values: np.ndarray, name: str) -> np.ndarray:
     """``values``, or NonFiniteError if any is NaN or infinite (never a silent NaN)."""
-    if not np.all(np.isfinite(values)):
+    # max and min propagate NaN: two passes, no temporary array
+    if values.size and not (np.isfinite(values.max()) and np.isfinite(values.min())):
         raise NonFiniteError(
             f"{name} is not finite at some instants (it overflows a float): the reference's "
             "derivatives or the plant's scale exceed the float range; rescale the plant's "
