@@ -15,7 +15,15 @@ import sys
 import time
 from pathlib import Path
 
-TOPICS = ("state_trajectory", "feedforward", "simulation", "design", "accuracy")
+TOPICS = (
+    "state_trajectory",
+    "feedforward",
+    "simulation",
+    "design",
+    "accuracy",
+    "drift",
+    "published_plants",
+)
 
 
 def _arguments(argv):

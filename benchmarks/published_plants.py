@@ -119,7 +119,8 @@ def run(config):
     from benchmarks._common import Section
 
     section = Section("Published plants (validated on)")
-    section.table(HEADER, table_rows([measure(case) for case in PUBLISHED_PLANTS.values()]))
+    cases = list(PUBLISHED_PLANTS.values())
+    section.table(HEADER, table_rows([measure(case) for case in config.pick(cases, cases[:2])]))
     return section
 
 

@@ -136,7 +136,7 @@ TRAJECTORY_CALLS = [
     (lambda: _trajectory()([0.0], derivative=0.0), ParameterError, "derivative"),
     (lambda: _trajectory()([[0.0]]), DimensionError, "t must be"),
     (lambda: _trajectory()([np.inf]), NonFiniteError, "t"),
-    (lambda: _trajectory()(None), NonFiniteError, "t"),  # None becomes NaN in times_array
+    (lambda: _trajectory()(None), MRFFTypeError, "t must be"),
     (_bad_call("input", [np.nan]), NonFiniteError, "t"),
     (_bad_call("input", [[0.0, 1.0]]), DimensionError, "t must be"),
     (_bad_call("input", "zero"), MRFFTypeError, "t"),

@@ -40,6 +40,8 @@ def test_quick_benchmark_run_writes_results(tmp_path):
         "## Simulation",
         "## Design scaling",
         "## Accuracy",
+        "## Drift on undamped plants",
+        "## Published plants (validated on)",
     ):
         assert heading in text
     assert "numpy " in text and "mrff " in text and "python -m benchmarks --quick" in text

@@ -43,7 +43,7 @@ def _signal(names, T_u=1e-3):
 def _names_and_units():
     return st.integers(1, 4).flatmap(
         lambda m: st.tuples(
-            st.lists(NAME, min_size=m, max_size=m),
+            st.lists(NAME, min_size=m, max_size=m, unique=True),  # a signal refuses repeated names
             st.one_of(st.none(), st.lists(NAME, min_size=m, max_size=m)),
         )
     )

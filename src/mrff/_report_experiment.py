@@ -235,15 +235,16 @@ def experiment_section(options: ExperimentOptions | None = None) -> Section:
 
     def write(context: SectionContext) -> SectionOutput:
         from mrff import plots
-        from mrff.experiment import monte_carlo, run_experiment
+        from mrff.experiment import monte_carlo, run_experiment, worker_processes
 
         study = context.study.options
         common = {"T_u": study.T_u, "indices": study.indices, "nominal_kind": study.g2}
         context.progress("feedback experiment: PID on the perturbed plant (analog of Fig. 7)")
         experiment = run_experiment(**common)
+        processes, _ = worker_processes(options.jobs, options.samples)  # what actually starts
         context.progress(
             f"feedback experiment: Monte-Carlo sweep, {options.samples} plants, "
-            f"{options.jobs} process{'es' if options.jobs > 1 else ''}"
+            f"{processes} process{'es' if processes > 1 else ''}"
         )
         sweep = monte_carlo(
             options.samples,

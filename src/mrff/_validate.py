@@ -12,13 +12,17 @@ from mrff.errors import DimensionError, MRFFTypeError, NonFiniteError, Parameter
 
 def finite_array(value, name: str, *, ndim: int | None = None) -> np.ndarray:
     """Return ``value`` as a float array, refusing complex, NaN and infinity."""
+    expected = f"{name} must be a rectangular real numeric array"
+    if value is None or isinstance(value, (str, bytes, bool, np.bool_)):
+        raise MRFFTypeError(f"{expected}, got {type(value).__name__} {value!r}")
     try:
         is_complex = bool(np.iscomplexobj(value))
-        array = None if is_complex else np.array(value, dtype=float)
+        raw = np.asarray(value)
+        array = None if is_complex else np.array(raw, dtype=float)
     except (TypeError, ValueError) as exc:  # ragged nested lists, strings, objects
-        raise MRFFTypeError(
-            f"{name} must be a rectangular real numeric array, got {type(value).__name__}"
-        ) from exc
+        raise MRFFTypeError(f"{expected}, got {type(value).__name__}") from exc
+    if not is_complex and raw.dtype.kind in "bUSV":  # booleans and text are not numbers
+        raise MRFFTypeError(f"{expected}, got an array of dtype {raw.dtype}")
     if is_complex:
         raise MRFFTypeError(f"{name} must be real, got complex values")
     if ndim is not None and array.ndim != ndim:
@@ -70,7 +74,7 @@ def read_only(array: np.ndarray) -> np.ndarray:
     return copy
 
 
-# ---- added for the periphery modules (conventional, feedback, models, experiment) -------------
+# ---- integers, options, sequences, tolerances and results -----------------------------------
 def _shown(value, limit: int = 60) -> str:
     """``repr(value)``, shortened for a one-line message."""
     text = repr(value)

@@ -4,3 +4,6 @@ from mrff.models.two_dof import TwoDofStage
 from mrff.models.two_dof import mass_spring_damper_plant
 from mrff.models.six_dof import SixDofStage
 from mrff.models.non_collocated import NonCollocatedStage
+from mrff.models.published import PUBLISHED_PLANTS
+from mrff.models.published import PublishedPlant
+from mrff.models.published import published_plant
