@@ -246,3 +246,18 @@ def test_pickle_keeps_values_and_read_only_flags():
     np.testing.assert_array_equal(again.coefficients, move.coefficients)
     for array in (again.breakpoints, again.bernstein, again.continuity, again.coefficients):
         assert not array.flags.writeable
+
+
+def test_output_selects_one_output_exactly():
+    reference = mrff.point_to_point([100e-6, -3e-3], 0.02, names=["x_m", "theta_y"])
+    t = np.linspace(-0.01, 0.03, 401)
+    for axis, name in enumerate(["x_m", "theta_y"]):
+        single = reference.output(axis)
+        assert single.names == (name,)
+        np.testing.assert_array_equal(single.continuity[:, 0], reference.continuity[:, axis])
+        for derivative in range(4):
+            np.testing.assert_array_equal(
+                single(t, derivative=derivative)[:, 0], reference(t, derivative=derivative)[:, axis]
+            )
+    with pytest.raises(mrff.errors.ParameterError, match="index"):
+        reference.output(2)

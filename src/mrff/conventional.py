@@ -337,11 +337,7 @@ def combine_signals(signals: Sequence[FeedforwardSignal], *, input_names=None) -
 
 
 def _axis_reference(reference: Reference, axis: int) -> Reference:
-    return Reference(
-        reference.breakpoints,
-        reference.coefficients[:, :, axis : axis + 1],
-        names=[reference.names[axis]],
-    )
+    return reference.output(axis)  # exact: the same normalized coefficients, no re-rounding
 
 
 def decoupled_feedforward(

@@ -26,7 +26,14 @@ from math import comb
 import numpy as np
 import scipy.interpolate
 
-from mrff._validate import finite_array, finite_scalar, positive_scalar, read_only, times_array
+from mrff._validate import (
+    finite_array,
+    finite_scalar,
+    integer_in_range,
+    positive_scalar,
+    read_only,
+    times_array,
+)
 from mrff.errors import DimensionError, MRFFTypeError, NonFiniteError, ParameterError
 
 __all__ = ["Reference", "point_to_point", "rest_to_rest_polynomial"]
@@ -333,6 +340,26 @@ class Reference:
                 np.array(self.coefficients), np.array(self._x), extrapolate=False
             )
         return self._cached_ppoly
+
+    def output(self, index: int) -> Reference:
+        """The reference of output ``index`` alone, exactly (the same normalized coefficients).
+
+        Raises
+        ------
+        MRFFTypeError, ParameterError
+            If ``index`` is not an integer in ``[0, p)``.
+        """
+        p = self._bernstein.shape[2]
+        axis = integer_in_range(index, "index", minimum=0, maximum=p - 1, why=f"{p} outputs")
+        power = None if self._power is None else self._power[:, :, axis : axis + 1]
+        return Reference._from_bernstein(
+            self._x,
+            self._bernstein[:, :, axis : axis + 1],
+            [self._names[axis]],
+            self._uncertainty[:, axis : axis + 1],
+            degrees=None if power is not None else self._degrees[axis : axis + 1],
+            power=power,
+        )
 
     @property
     def breakpoints(self) -> np.ndarray:
