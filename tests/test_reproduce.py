@@ -332,13 +332,14 @@ def test_readme_reproduction_table_matches_results(run):
     results = json.loads((run["out"] / "results.json").read_text())["methods"]
     assert len(rows) == 3
     for row, method in zip(rows, ("proposed", "conventional_1", "conventional_2"), strict=True):
-        quoted = [float(cell) for cell in row.strip("|").split("|")[1:]]
+        cells = row.strip("|").split("|")[1:]
         measured = [results[method]["errors"][name]["frame"] for name in ("x_m", "theta_y")]
-        if method == "proposed":  # round-off: the same order of magnitude, below 1e-12 stroke
-            for q, m in zip(quoted, measured, strict=True):
-                assert 0.1 * q <= m <= 10 * q and m <= 1e-12 * 1e-4
+        if method == "proposed":  # round-off: the README quotes a bound, 1e-12 of the stroke
+            for cell, m in zip(cells, measured, strict=True):
+                bound = float(cell.strip().removeprefix("<"))
+                assert m <= bound <= 1e-12 * 1e-4
         else:
-            np.testing.assert_allclose(quoted, measured, rtol=0.06)
+            np.testing.assert_allclose([float(cell) for cell in cells], measured, rtol=0.06)
 
 
 @pytest.mark.slow
