@@ -28,7 +28,7 @@ from mrff._file_readers import (
 from mrff._reference_files import check_reference_outputs, read_reference_csv
 from mrff.errors import MissingFileError, MRFFError, MRFFTypeError
 from mrff.plant import as_plant
-from mrff.reference import Reference, point_to_point
+from mrff.reference import MAX_ORDER, Reference, point_to_point
 
 __all__ = ["PLANT_EXTENSIONS", "DesignFile", "read_design_file", "read_plant"]
 
@@ -39,10 +39,8 @@ _PLANT_KEYS = (*MATRIX_KEYS, *_NAME_KEYS, "name")
 _REFERENCE_KEYS = ("stroke", "duration", "order", "t0", "file")
 _DESIGN_KEYS = ("T_u", "indices", "duration")
 _TOP_KEYS = ("plant", "reference", "design", "title", "description")
-# point_to_point's monomial basis loses accuracy as the order grows: at order 21 a unit
-# move is already off by ~1e-8, beyond the 1e-9 the design verifies to (orders 25, 31:
-# 5e-7, 2e-4). Higher orders in a file are refused before anything is allocated.
-MAX_REFERENCE_ORDER = 21
+# the reference's own limit (exact coefficients in t); refused before anything is allocated
+MAX_REFERENCE_ORDER = MAX_ORDER
 
 
 @dataclass(frozen=True)
@@ -346,11 +344,11 @@ def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Refere
     order = table.get("order", 7)
     if isinstance(order, bool) or not isinstance(order, int):
         raise fail(path, f"[reference] order must be an odd integer, got {brief(order)}")
-    if not 1 <= order <= MAX_REFERENCE_ORDER:
+    if order > MAX_REFERENCE_ORDER:  # oddness and the lower limit: point_to_point's words
         raise fail(
             path,
-            f"[reference] order must be an odd integer from 1 to {MAX_REFERENCE_ORDER} "
-            f"(higher orders lose accuracy in double precision), got {brief(order)}",
+            f"[reference] order must be an odd integer of at most {MAX_REFERENCE_ORDER} "
+            f"(higher orders are not exact in double precision), got {brief(order)}",
         )
     t0 = _number(path, "[reference] t0", table.get("t0", 0.0), "s")
     if not math.isfinite(t0):
