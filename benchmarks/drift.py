@@ -1,4 +1,4 @@
-"""Drift: ``mrff._recursion.propagate`` against a long-double plain loop on undamped plants.
+"""Drift: ``mrff.numerics.recursion.propagate`` against a long-double plain loop on undamped plants.
 
 Undamped plants (a double integrator, an undamped 50 Hz mode, a 2x2 undamped coupled
 plant) keep every rounding error: nothing decays. The reference is the plain recursion
@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from benchmarks._common import Config, Section, Target, count, seconds
-from mrff._recursion import propagate
+from mrff.numerics.recursion import propagate
 from mrff.plant import zoh_matrices
 
 T_U = 200e-6

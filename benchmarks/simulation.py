@@ -7,7 +7,7 @@ a constant). The two baselines are Python loops over the samples, so they are ca
 so. Agreement: every state of mrff against the plain sequential recursion, relative to the
 largest absolute value of that state. dlsim's loop *is* that recursion
 (``x[k+1] = A x[k] + B u[k]``, one ``np.dot`` per sample), and
-``mrff._recursion.propagate_sequential`` is checked as well up to 2x10^5 samples.
+``mrff.numerics.recursion.propagate_sequential`` is checked as well up to 2x10^5 samples.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from benchmarks._common import (
     seconds,
     stage_case,
 )
-from mrff._recursion import propagate_sequential
+from mrff.numerics.recursion import propagate_sequential
 from mrff.plant import plant_matrices, zoh_matrices
 
 TARGET_SAMPLES = 2_000_000

@@ -1,4 +1,4 @@
-"""Faults injected into mrff's write protocol (:mod:`mrff._atomic`), shared by the tests."""
+"""Faults injected into mrff's write protocol (:mod:`mrff.files.atomic`), shared by the tests."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import errno
 import os
 import signal
 
-import mrff._atomic as atomic
+import mrff.files.atomic as atomic
 
 #: The ``os`` functions through which the write protocol changes the file system.
 PROTOCOL_CALLS = ("open", "write", "fsync", "fchmod", "link", "replace", "rename", "unlink")

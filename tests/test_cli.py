@@ -57,7 +57,7 @@ def test_import_prints_labelled_model():
 def test_warnings_are_one_line_on_stderr(capsys, monkeypatch):
     import warnings
 
-    import mrff._cli_model as model_command
+    import mrff.cli.model as model_command
     from mrff.errors import IllConditionedWarning
 
     def warn_and_succeed(arguments):
@@ -74,7 +74,7 @@ def test_sigterm_unwinds_like_an_interrupt(capsys, monkeypatch):
     import os
     import signal
 
-    import mrff._cli_model as model_command
+    import mrff.cli.model as model_command
 
     def terminated(arguments):
         os.kill(os.getpid(), signal.SIGTERM)

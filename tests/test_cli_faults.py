@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-import mrff._atomic as atomic
-import mrff._cli_design as design_command
-import mrff._cli_model as model_command
+import mrff.cli.design as design_command
+import mrff.cli.model as model_command
+import mrff.files.atomic as atomic
 import mrff.reproduce as reproduce_module
 from _write_faults import StepFaults, snapshot
 from mrff.cli import main
@@ -376,7 +376,7 @@ def _python(code: str, env=None, **kwargs):
 
 
 BOOM = (
-    "import os, sys, mrff._cli_model as m\n"
+    "import os, sys, mrff.cli.model as m\n"
     "def run(arguments): raise RuntimeError('boom')\n"
     "m.run = run\n"
     "from mrff.cli import main\n"

@@ -13,7 +13,7 @@ import typing
 import numpy as np
 import pytest
 
-import mrff._sweep
+import mrff.experiment.sweep
 from _pickling import arrays_of, assert_pickle_round_trip
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.experiment import (
@@ -186,7 +186,7 @@ def test_sweep_is_reproducible_and_independent_of_jobs():
     ],
 )
 def test_worker_processes_are_capped_by_work_and_cpus(monkeypatch, cpus, jobs, samples, expected):
-    monkeypatch.setattr(mrff._sweep, "available_cpus", lambda: cpus)
+    monkeypatch.setattr(mrff.experiment.sweep, "available_cpus", lambda: cpus)
     processes, chunk = worker_processes(jobs, samples)
     assert (processes, chunk) == expected
     assert processes <= min(jobs, samples, cpus) and processes <= -(-samples // chunk)
@@ -222,8 +222,8 @@ class _RecordingPool:
 
 def test_jobs_300_for_4_samples_starts_at_most_the_cpus(monkeypatch):
     serial = monte_carlo(4, seed=5)
-    monkeypatch.setattr(mrff._sweep, "available_cpus", lambda: 2)
-    monkeypatch.setattr(mrff._sweep, "ProcessPoolExecutor", _RecordingPool)
+    monkeypatch.setattr(mrff.experiment.sweep, "available_cpus", lambda: 2)
+    monkeypatch.setattr(mrff.experiment.sweep, "ProcessPoolExecutor", _RecordingPool)
     _RecordingPool.started = []
     capped = monte_carlo(4, seed=5, jobs=300)
     assert _RecordingPool.started == [2]

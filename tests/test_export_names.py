@@ -19,10 +19,10 @@ import scipy.io
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mrff._file_readers import csv_header_line, format_header_cell, parse_header_cell
-from mrff._tables import c_comment_text, input_macros
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.files import read_feedforward, write_feedforward
+from mrff.files.readers import csv_header_line, format_header_cell, parse_header_cell
+from mrff.files.tables import c_comment_text, input_macros
 from mrff.signal import FeedforwardSignal
 
 # every character a str can hold and UTF-8 can encode, except NUL (which .npz drops)

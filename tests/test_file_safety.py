@@ -1,7 +1,7 @@
 """File safety as a property: a write never loses or changes a file it did not create.
 
-The write protocol (:mod:`mrff._atomic`, and the results folder of ``reproduce`` in
-:mod:`mrff._output_folder`) is run once to count its file system calls; then, for every
+The write protocol (:mod:`mrff.files.atomic`, and the results folder of ``reproduce`` in
+:mod:`mrff.reproduce.output_folder`) is run once to count its file system calls; then, for every
 call ``k`` and every kind of fault -- an ``OSError`` (EIO, disk full), a
 ``KeyboardInterrupt`` raised by the call, and SIGINT / SIGTERM arriving at that call --
 it is run again with the fault at call ``k``. After each run the folder must hold exactly
@@ -20,11 +20,11 @@ from pathlib import Path
 
 import pytest
 
-import mrff._atomic as atomic
+import mrff.files.atomic as atomic
 import mrff.reproduce as reproduce_module
 from _write_faults import StepFaults, snapshot
-from mrff._atomic import write_all
 from mrff.errors import ParameterError
+from mrff.files.atomic import write_all
 from mrff.reproduce import Section, SectionOutput, reproduce
 
 FAULTS = {

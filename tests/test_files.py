@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import scipy.io
 
-import mrff._atomic as atomic
-import mrff._tables as tables
+import mrff.files.atomic as atomic
+import mrff.files.tables as tables
 from _write_faults import fail_replace_at
 from mrff.errors import FileFormatError, MRFFTypeError, ParameterError
 from mrff.files import (

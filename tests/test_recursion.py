@@ -1,4 +1,4 @@
-"""Tests of mrff._recursion: error-free products, double-double powers, no drift.
+"""Tests of mrff.numerics.recursion: error-free products, double-double powers, no drift.
 
 Truth: exact rational arithmetic (fractions) for the products and powers, and the plain
 recursion evaluated in np.longdouble for the long runs on undamped plants.
@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mrff._recursion import _dd_powers, _slices, propagate, propagate_sequential
+from mrff.numerics.recursion import _dd_powers, _slices, propagate, propagate_sequential
 from mrff.plant import zoh_matrices
 
 EPS = np.finfo(float).eps

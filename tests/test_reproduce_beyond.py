@@ -10,17 +10,17 @@ import numpy as np
 import pytest
 import scipy.signal
 
-import mrff._report as report_module
-import mrff._six_dof_study as six_dof_module
-import mrff._unstable_zeros_study as unstable_module
+import mrff.reproduce.report as report_module
+import mrff.reproduce.six_dof_study as six_dof_module
+import mrff.reproduce.unstable_zeros_study as unstable_module
 from _cli_errors import assert_reproduce_usage_error
-from mrff._output_folder import jsonable
 from mrff.cli import main
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.experiment import DEFAULT_EXPERIMENT_PERTURBATION, monte_carlo
 from mrff.feedback import design_pid
 from mrff.models import NonCollocatedStage, TwoDofStage
 from mrff.reproduce import ExperimentOptions
+from mrff.reproduce.output_folder import jsonable
 
 SAMPLES, SEED = 6, 3
 SIX_DOF_OUTPUTS = ("x_m", "y_m", "z_m", "theta_x", "theta_y", "theta_z")

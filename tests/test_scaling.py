@@ -13,8 +13,8 @@ import scipy.linalg
 
 import mrff
 from conftest import assert_same_roots
-from mrff._descriptor import balance, check_plant, svd_core
 from mrff.errors import IllConditionedWarning, UnsupportedPlantError
+from mrff.numerics.staircase import balance, check_plant, svd_core
 
 EPS = np.finfo(float).eps
 STROKE = 1.0

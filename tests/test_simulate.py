@@ -9,8 +9,8 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mrff._recursion import propagate, propagate_sequential
 from mrff.errors import DimensionError, MRFFTypeError, ParameterError
+from mrff.numerics.recursion import propagate, propagate_sequential
 from mrff.plant import balanced_realization, plant_matrices, zoh_matrices
 from mrff.reference import point_to_point
 from mrff.signal import FeedforwardSignal

@@ -275,7 +275,7 @@ def test_against_the_inverse_laplace_transform_of_eq_19():
 
 # ---- the zero-dynamics evaluators ------------------------------------------------------
 def test_taylor_and_modal_evaluators_agree_with_expm():
-    from mrff._propagator import Propagator
+    from mrff.numerics.propagator import Propagator
 
     rng = np.random.default_rng(3)
     J = np.array([[-2.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -2.0]])  # defective

@@ -32,7 +32,6 @@ import control
 import numpy as np
 import scipy.linalg
 
-from mrff._descriptor import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
 from mrff._validate import finite_array, finite_scalar, positive_scalar, read_only
 from mrff.errors import (
     DimensionError,
@@ -44,6 +43,7 @@ from mrff.errors import (
     RealizationMismatchError,
     UnsupportedPlantError,
 )
+from mrff.numerics.staircase import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
 from mrff.plant import as_plant, check_period, plant_matrices, same_realization, zoh_matrices
 from mrff.signal import FeedforwardSignal, sample_index
 

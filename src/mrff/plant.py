@@ -319,7 +319,7 @@ def zoh(plant, T: float) -> control.StateSpace:
     continuous = as_plant(plant)
     T = positive_scalar(T, "T", unit="s")
     A, B, C, _ = plant_matrices(continuous)
-    from mrff._descriptor import balance  # the balancing lives with the structural decisions
+    from mrff.numerics.staircase import balance  # the balancing lives with the structural decisions
 
     check_period(balance(A, B, C).A, T, "T")
     Phi, Gamma = zoh_matrices(A, B, T)
@@ -447,7 +447,7 @@ def _square_zeros(A, B, C, D, rtol: float) -> np.ndarray:
     """
     n = A.shape[0]
     if not np.any(D) and B.shape[1] <= n:
-        from mrff._descriptor import svd_core  # the staircase lives with the descriptor split
+        from mrff.numerics.staircase import svd_core  # the staircase of the descriptor split
 
         try:
             core = svd_core(A, B, C, rtol=rtol, refuse_zero_at_origin=False)
@@ -512,7 +512,7 @@ def invariant_zeros(plant, *, rtol: float = 1e-9) -> np.ndarray:
     """
     A, B, C, D = plant_matrices(plant)
     rtol = relative_tolerance(rtol, "rtol")
-    from mrff._descriptor import balance  # the balancing lives with the structural decisions
+    from mrff.numerics.staircase import balance  # the balancing lives with the structural decisions
 
     # zeros do not change under the diagonal scalings of the balancing, and every rank
     # decision below is then independent of the units of states, inputs and outputs

@@ -4,7 +4,7 @@ For an input held on ``[t_k, t_k + T_u)`` the recursion ``x[k+1] = Phi x[k] + Ga
 with ``Phi = expm(A T_u)`` and ``Gamma = int_0^T_u expm(A s) ds B`` (eqs. 22-25) is exact: no
 ODE solver and no discretization error. States between samples come from ``Phi(tau)`` and
 ``Gamma(tau)`` at the offset ``tau``. The recursion itself is evaluated block by block (see
-:func:`mrff._recursion.propagate`), so 10^6 samples take a few tens of milliseconds.
+:func:`mrff.numerics.recursion.propagate`), so 10^6 samples take a few tens of milliseconds.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from numbers import Integral
 import numpy as np
 import scipy.linalg
 
-from mrff._recursion import propagate
 from mrff._validate import read_only, times_array
 from mrff.errors import (
     DimensionError,
@@ -26,6 +25,7 @@ from mrff.errors import (
     ParameterError,
     SimulationOverflowWarning,
 )
+from mrff.numerics.recursion import propagate
 from mrff.plant import as_plant, plant_matrices, zoh_matrices
 from mrff.reference import Reference
 from mrff.signal import (
@@ -173,7 +173,7 @@ def simulate(
     matrix exponential; between samples ``x(t_k + tau) = Phi(tau) x[k] + Gamma(tau) u[k]``.
     No modal decomposition is used, so ill-conditioned eigenvectors cost no digits, and
     the block recursion agrees with the plain loop to a few ``eps`` without drift, also on
-    undamped plants over 10^7 samples (:mod:`mrff._recursion`).
+    undamped plants over 10^7 samples (:mod:`mrff.numerics.recursion`).
     """
     continuous = as_plant(plant)
     if not isinstance(signal, FeedforwardSignal):

@@ -46,8 +46,6 @@ import numpy as np
 import scipy.interpolate
 import scipy.linalg
 
-from mrff._descriptor import Core, canonical_core, check_plant, svd_core
-from mrff._propagator import Propagator
 from mrff._validate import positive_scalar, read_only, times_array
 from mrff.errors import (
     DimensionError,
@@ -57,6 +55,8 @@ from mrff.errors import (
     SmoothnessError,
     UnsupportedPlantError,
 )
+from mrff.numerics.propagator import Propagator
+from mrff.numerics.staircase import Core, canonical_core, check_plant, svd_core
 from mrff.plant import as_plant, plant_matrices
 from mrff.reference import Reference
 

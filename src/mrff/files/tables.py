@@ -16,8 +16,10 @@ from pathlib import Path
 import numpy as np
 import scipy.io
 
-from mrff._atomic import write_all
-from mrff._file_readers import (
+from mrff._validate import positive_scalar
+from mrff.errors import MRFFError, MRFFTypeError, ParameterError
+from mrff.files.atomic import write_all
+from mrff.files.readers import (
     as_path,
     brief,
     check_extension,
@@ -33,8 +35,6 @@ from mrff._file_readers import (
     read_npz,
     write_target,
 )
-from mrff._validate import positive_scalar
-from mrff.errors import MRFFError, MRFFTypeError, ParameterError
 from mrff.signal import FeedforwardSignal
 
 __all__ = ["TABLE_EXTENSIONS", "read_feedforward", "write_feedforward", "write_feedforward_tables"]

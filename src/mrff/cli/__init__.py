@@ -26,9 +26,9 @@ __all__ = ["main"]
 # name -> (module, one-line help). Modules are imported only when their command runs, so
 # that ``mrff --help`` stays fast and a broken leaf cannot break the others.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "model": ("mrff._cli_model", "print the paper's 2-DOF stage model (Table I, eqs. 50-52)"),
-    "design": ("mrff._cli_design", "design a verified multirate feedforward for a plant file"),
-    "reproduce": ("mrff._cli_reproduce", "the paper's case study: results, figures, report"),
+    "model": ("mrff.cli.model", "print the paper's 2-DOF stage model (Table I, eqs. 50-52)"),
+    "design": ("mrff.cli.design", "design a verified multirate feedforward for a plant file"),
+    "reproduce": ("mrff.cli.reproduce", "the paper's case study: results, figures, report"),
 }
 
 

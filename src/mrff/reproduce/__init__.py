@@ -28,7 +28,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mrff._case_study import (
+from mrff.reproduce.case_study import (
     METHODS,
     CaseStudy,
     CaseStudyOptions,
@@ -38,9 +38,9 @@ from mrff._case_study import (
     _quiet,
     case_study,
 )
-from mrff._error_sources import ErrorBreakdown
-from mrff._output_folder import GENERATOR, check_target, jsonable, staging
-from mrff._report import (
+from mrff.reproduce.error_sources import ErrorBreakdown
+from mrff.reproduce.output_folder import GENERATOR, check_target, jsonable, staging
+from mrff.reproduce.report import (
     SECTIONS,
     ExperimentOptions,
     Section,
@@ -48,7 +48,7 @@ from mrff._report import (
     SectionOutput,
     report_sections,
 )
-from mrff._report_base import UNITS
+from mrff.reproduce.report.base import UNITS
 
 __all__ = [
     "DEFAULT_OUT",
@@ -151,7 +151,7 @@ def reproduce(
     All or nothing: everything is written into a hidden temporary folder first (a sibling
     of a new ``out``, or inside an existing one); only then are the files moved into place
     (a new ``out`` by one rename, an existing one file by file with backups kept until
-    every rename succeeded, :mod:`mrff._atomic`). On any failure, exception or interrupt
+    every rename succeeded, :mod:`mrff.files.atomic`). On any failure, exception or interrupt
     (SIGINT, SIGTERM) the temporary folder is removed and ``out`` holds exactly the files
     it held before; files that :func:`reproduce` did not write are never changed.
     """

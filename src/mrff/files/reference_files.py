@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 import scipy.interpolate
 
-from mrff._atomic import atomic_file
-from mrff._file_readers import (
+from mrff.errors import MRFFError, MRFFTypeError, ParameterError
+from mrff.files.atomic import atomic_file
+from mrff.files.readers import (
     as_path,
     check_extension,
     fail,
@@ -27,7 +28,6 @@ from mrff._file_readers import (
     read_csv_rows,
     write_target,
 )
-from mrff.errors import MRFFError, MRFFTypeError, ParameterError
 from mrff.reference import Reference
 
 __all__ = ["check_reference_outputs", "read_reference_csv", "write_reference_csv"]

@@ -13,7 +13,8 @@ from pathlib import Path
 import control
 import numpy as np
 
-from mrff._file_readers import (
+from mrff.errors import MissingFileError, MRFFError, MRFFTypeError
+from mrff.files.readers import (
     MATRIX_KEYS,
     as_path,
     brief,
@@ -25,8 +26,7 @@ from mrff._file_readers import (
     read_mat,
     read_npz,
 )
-from mrff._reference_files import check_reference_outputs, read_reference_csv
-from mrff.errors import MissingFileError, MRFFError, MRFFTypeError
+from mrff.files.reference_files import check_reference_outputs, read_reference_csv
 from mrff.plant import as_plant
 from mrff.reference import Reference, point_to_point
 

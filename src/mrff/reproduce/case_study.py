@@ -4,7 +4,7 @@
 does) and the conventional methods 1 and 2 (on the second-order models G_2), simulates
 each one exactly on the physical plant with feedback 0, and returns a typed
 :class:`CaseStudy`: errors, inputs, every admissible index choice, and a breakdown of why
-the conventional methods miss perfect tracking (:mod:`mrff._error_sources`). Public
+the conventional methods miss perfect tracking (:mod:`mrff.reproduce.error_sources`). Public
 through :mod:`mrff.reproduce`.
 """
 
@@ -18,13 +18,6 @@ from numbers import Integral
 import control
 import numpy as np
 
-from mrff._error_sources import (
-    ErrorBreakdown,
-    _breakdown,
-    _tustin_pole_modulus,
-    _tustin_scaling,
-    _zeros_report,
-)
 from mrff._validate import finite_array, positive_scalar
 from mrff.conventional import decoupled_feedforward, precompensated_feedforward
 from mrff.errors import IllConditionedWarning, MRFFTypeError, ParameterError
@@ -32,6 +25,13 @@ from mrff.models.two_dof import SISO_NOMINAL_KINDS, TwoDofStage
 from mrff.multirate import MultirateFeedforward, admissible_indices
 from mrff.plant import balanced_realization
 from mrff.reference import Reference, point_to_point
+from mrff.reproduce.error_sources import (
+    ErrorBreakdown,
+    _breakdown,
+    _tustin_pole_modulus,
+    _tustin_scaling,
+    _zeros_report,
+)
 from mrff.signal import FeedforwardSignal
 from mrff.simulate import SimulationResult, TrackingErrors, simulate, tracking_errors
 from mrff.state_trajectory import state_trajectory

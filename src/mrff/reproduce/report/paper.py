@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from mrff._report_base import (
+from mrff.reproduce.report.base import (
     _UNITS,
     ROUND_OFF,
     Section,

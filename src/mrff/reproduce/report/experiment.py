@@ -11,8 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from numbers import Integral
 
-from mrff._report_base import UNITS, Section, SectionContext, SectionOutput, _table
 from mrff.errors import MRFFTypeError, ParameterError
+from mrff.reproduce.report.base import UNITS, Section, SectionContext, SectionOutput, _table
 
 __all__ = ["ExperimentOptions", "experiment_markdown", "experiment_section"]
 

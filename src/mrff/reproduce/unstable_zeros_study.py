@@ -23,13 +23,13 @@ import control
 import numpy as np
 import scipy.linalg
 
-from mrff._case_study import MethodRun, Progress, _quiet, _run
 from mrff._validate import positive_scalar
 from mrff.errors import MRFFTypeError, ParameterError
 from mrff.models.non_collocated import NonCollocatedStage
 from mrff.multirate import MultirateFeedforward
 from mrff.plant import balanced_realization
 from mrff.reference import Reference, point_to_point
+from mrff.reproduce.case_study import MethodRun, Progress, _quiet, _run
 from mrff.signal import FeedforwardSignal
 from mrff.state_trajectory import StateTrajectory, state_trajectory
 

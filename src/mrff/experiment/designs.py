@@ -14,7 +14,6 @@ from numbers import Integral
 
 import numpy as np
 
-from mrff._closed_loop import FEEDBACK_REFERENCES, MAX_INTERSAMPLE_POINTS, _check_delay
 from mrff._validate import (
     finite_array,
     instance_of,
@@ -26,6 +25,7 @@ from mrff._validate import (
 from mrff.conventional import decoupled_feedforward, precompensated_feedforward
 from mrff.errors import DimensionError, ParameterError
 from mrff.feedback import PIDController, design_pid, nominal_output
+from mrff.feedback.closed_loop import FEEDBACK_REFERENCES, MAX_INTERSAMPLE_POINTS, _check_delay
 from mrff.models.two_dof import SISO_NOMINAL_KINDS, TwoDofStage
 from mrff.multirate import MultirateFeedforward
 from mrff.plant import balanced_realization

@@ -29,13 +29,13 @@ files), ``_reference_files`` (knot tables), ``_tables`` (feedforward tables),
 writes). This module is the public surface.
 """
 
-from mrff._plant_files import PLANT_EXTENSIONS, DesignFile, read_design_file, read_plant
-from mrff._reference_files import (
+from mrff.files.plant_files import PLANT_EXTENSIONS, DesignFile, read_design_file, read_plant
+from mrff.files.reference_files import (
     check_reference_outputs,
     read_reference_csv,
     write_reference_csv,
 )
-from mrff._tables import (
+from mrff.files.tables import (
     TABLE_EXTENSIONS,
     read_feedforward,
     write_feedforward,

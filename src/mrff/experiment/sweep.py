@@ -20,8 +20,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from mrff._experiment_designs import METHODS, ExperimentConditions, _designs
-from mrff._perturbation import Perturbation
 from mrff._validate import (
     finite_scalar,
     instance_of,
@@ -32,6 +30,8 @@ from mrff._validate import (
     string_sequence,
 )
 from mrff.errors import MRFFTypeError, ParameterError
+from mrff.experiment.designs import METHODS, ExperimentConditions, _designs
+from mrff.experiment.perturbation import Perturbation
 from mrff.feedback import _prepare_loop, _run_loop
 from mrff.models.two_dof import TwoDofStage
 

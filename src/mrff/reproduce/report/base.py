@@ -4,7 +4,7 @@ A :class:`Section` turns a :class:`~mrff.reproduce.CaseStudy` (and whatever stud
 itself) into a piece of Markdown, its figures and its entries of ``results.json``. Every
 sentence that states a result is computed from the numbers, so the text stays true when the
 options change. The sections themselves are in ``mrff._report_*``; the report's order is
-:func:`mrff._report.report_sections`.
+:func:`mrff.reproduce.report.report_sections`.
 """
 
 from __future__ import annotations

@@ -16,7 +16,6 @@ from math import comb
 import control
 import numpy as np
 
-from mrff._case_study import MethodRun, Progress, _quiet, _run
 from mrff._validate import positive_scalar
 from mrff.conventional import decoupled_feedforward
 from mrff.errors import MRFFTypeError, ParameterError
@@ -24,6 +23,7 @@ from mrff.models.six_dof import SixDofStage
 from mrff.multirate import IndexChoice, MultirateFeedforward, admissible_indices
 from mrff.plant import balanced_realization
 from mrff.reference import Reference, point_to_point
+from mrff.reproduce.case_study import MethodRun, Progress, _quiet, _run
 from mrff.state_trajectory import state_trajectory
 
 __all__ = ["SIX_DOF_METHODS", "SixDofStudy", "six_dof_study"]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mrff._report_base import (
+from mrff.reproduce.report.base import (
     ROUND_OFF,
     UNITS,
     Section,
@@ -17,8 +17,8 @@ __all__ = ["SIX_DOF_SECTION"]
 
 
 def _write(context: SectionContext) -> SectionOutput:
-    from mrff._six_dof_study import six_dof_study
     from mrff.plots import multi_axis_error_figure
+    from mrff.reproduce.six_dof_study import six_dof_study
 
     options = context.study.options
     study = six_dof_study(T_u=options.T_u, progress=context.progress)

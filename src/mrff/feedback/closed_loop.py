@@ -14,9 +14,6 @@ from numbers import Integral
 import control
 import numpy as np
 
-from mrff._axes import siso_axis_models
-from mrff._pid import PIDController
-from mrff._recursion import propagate
 from mrff._validate import (
     finite_array,
     finite_result,
@@ -24,6 +21,7 @@ from mrff._validate import (
     read_only,
     restore_read_only,
 )
+from mrff.conventional.axes import siso_axis_models
 from mrff.errors import (
     DimensionError,
     FrameError,
@@ -32,6 +30,8 @@ from mrff.errors import (
     ParameterError,
     UnsupportedPlantError,
 )
+from mrff.feedback.pid import PIDController
+from mrff.numerics.recursion import propagate
 from mrff.plant import as_plant, plant_matrices, zoh_matrices
 from mrff.reference import Reference
 from mrff.signal import FeedforwardSignal

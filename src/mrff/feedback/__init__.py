@@ -32,7 +32,7 @@ Sampled-data loop
 At every ``T_u`` (``T_y = T_u``) the controller reads the measured output ``y[k] + v[k]``
 (``v`` seeded sensor noise) and the feedback reference ``r[k]``, and the plant receives the
 held ``u[k] = u_ff[k] + u_fb[k]``. The plant's ZOH matrices and the controller are merged into
-one discrete closed-loop system that is propagated once (:func:`mrff._recursion.propagate`),
+one discrete closed-loop system that is propagated once (:func:`mrff.numerics.recursion.propagate`),
 so the result is exact between samples and there is no Python loop over samples.
 
 Computation delay: by default none. ``u_fb[k]`` uses ``y[k]`` (the paper's Fig. 2 has no
@@ -56,7 +56,7 @@ The code lives in two private modules: ``_pid`` (the design rule) and ``_closed_
 (the sampled-data loop). This module is the public surface.
 """
 
-from mrff._closed_loop import (
+from mrff.feedback.closed_loop import (
     FEEDBACK_REFERENCES,
     MAX_INTERSAMPLE_POINTS,
     ClosedLoopResult,
@@ -66,10 +66,10 @@ from mrff._closed_loop import (
 )
 
 # mrff.experiment's sweeps reuse one prepared loop for several signals
-from mrff._closed_loop import _prepare_loop as _prepare_loop
-from mrff._closed_loop import _run_loop as _run_loop
-from mrff._pid import PIDController, design_pid, pid_gains, second_order_coefficients
-from mrff._pid import PIDGains as PIDGains
+from mrff.feedback.closed_loop import _prepare_loop as _prepare_loop
+from mrff.feedback.closed_loop import _run_loop as _run_loop
+from mrff.feedback.pid import PIDController, design_pid, pid_gains, second_order_coefficients
+from mrff.feedback.pid import PIDGains as PIDGains
 
 __all__ = [
     "FEEDBACK_REFERENCES",

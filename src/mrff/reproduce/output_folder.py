@@ -2,7 +2,7 @@
 
 A new folder is built as a hidden temporary sibling and renamed into place when every file
 is written. Into an existing folder, the files are built in a hidden temporary folder inside
-it and then moved onto their names one by one with the protocol of :mod:`mrff._atomic`
+it and then moved onto their names one by one with the protocol of :mod:`mrff.files.atomic`
 (backups kept until every rename succeeded; any failure or interrupt restores the previous
 files). Files of an earlier run (listed in its ``results.json``, which carries
 :data:`GENERATOR`) are replaced, and those the new run does not write are removed with the
@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mrff._atomic import Transaction, deferred_signals, remove_empty
 from mrff.errors import ParameterError
+from mrff.files.atomic import Transaction, deferred_signals, remove_empty
 
 #: ``results.json["generator"]``: marks a folder that ``mrff reproduce`` wrote.
 GENERATOR = "mrff reproduce"

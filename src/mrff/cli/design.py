@@ -351,8 +351,8 @@ def output_paths(arguments: argparse.Namespace) -> list[Path]:
 
 
 def run(arguments: argparse.Namespace) -> int:
-    from mrff._atomic import missing_folders
     from mrff.files import write_feedforward_tables
+    from mrff.files.atomic import missing_folders
 
     paths = output_paths(arguments)
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", arguments.name):

@@ -1,26 +1,26 @@
 """The reproduction report: which sections, in which order.
 
-Each section is a :class:`~mrff._report_base.Section` that turns the case study (and any
+Each section is a :class:`~mrff.reproduce.report.base.Section` that turns the case study (and any
 study of its own) into Markdown, figures and entries of ``results.json``:
 
-1. to 4. the paper's case study (:mod:`mrff._report_paper`), always;
+1. to 4. the paper's case study (:mod:`mrff.reproduce.report.paper`), always;
 then, beyond the paper,
 
 - the feedback experiment, the analog of Fig. 7 with a Monte-Carlo sweep
-  (:mod:`mrff._report_experiment`, ``--experiment``; ``results.json`` keys
+  (:mod:`mrff.reproduce.report.experiment`, ``--experiment``; ``results.json`` keys
   ``experiment`` and ``monte_carlo``);
-- the 6-DOF stage (:mod:`mrff._report_six_dof`, ``--six-dof``; key ``six_dof``);
-- a stage with unstable zeros and preactuation (:mod:`mrff._report_unstable_zeros`,
+- the 6-DOF stage (:mod:`mrff.reproduce.report.six_dof`, ``--six-dof``; key ``six_dof``);
+- a stage with unstable zeros and preactuation (:mod:`mrff.reproduce.report.unstable_zeros`,
   always; key ``unstable_zeros``).
 """
 
 from __future__ import annotations
 
-from mrff._report_base import ROUND_OFF, Section, SectionContext, SectionOutput
-from mrff._report_experiment import ExperimentOptions, experiment_section
-from mrff._report_paper import PAPER_SECTIONS
-from mrff._report_six_dof import SIX_DOF_SECTION
-from mrff._report_unstable_zeros import UNSTABLE_ZEROS_SECTION
+from mrff.reproduce.report.base import ROUND_OFF, Section, SectionContext, SectionOutput
+from mrff.reproduce.report.experiment import ExperimentOptions, experiment_section
+from mrff.reproduce.report.paper import PAPER_SECTIONS
+from mrff.reproduce.report.six_dof import SIX_DOF_SECTION
+from mrff.reproduce.report.unstable_zeros import UNSTABLE_ZEROS_SECTION
 
 __all__ = [
     "PAPER_SECTIONS",

@@ -20,8 +20,8 @@ G_2 per axis, driven by the SISO multirate signal (for method 2, the signal befo
 precompensator). Every method's nominal output equals ``y_d`` at frame instants, so the
 feedback acts on what the method did not model.
 
-The pieces live in private modules: :mod:`mrff._perturbation` (the true plant),
-:mod:`mrff._experiment_designs` (the three designs), :mod:`mrff._sweep` (the sweep).
+The pieces live in private modules: :mod:`mrff.experiment.perturbation` (the true plant),
+:mod:`mrff.experiment.designs` (the three designs), :mod:`mrff.experiment.sweep` (the sweep).
 """
 
 from __future__ import annotations
@@ -35,14 +35,15 @@ from pathlib import Path
 
 import numpy as np
 
-from mrff._atomic import write_all
-from mrff._experiment_designs import METHODS, ExperimentConditions, _designs
-from mrff._perturbation import (
+from mrff._validate import restore_read_only
+from mrff.errors import MRFFTypeError, ParameterError
+from mrff.experiment.designs import METHODS, ExperimentConditions, _designs
+from mrff.experiment.perturbation import (
     DEFAULT_EXPERIMENT_PERTURBATION,
     Perturbation,
     add_output_resonance,
 )
-from mrff._sweep import (
+from mrff.experiment.sweep import (
     MAX_SWEEP_SAMPLES,
     SWEPT_PARAMETERS,
     SweepResult,
@@ -52,9 +53,8 @@ from mrff._sweep import (
     monte_carlo,
     worker_processes,
 )
-from mrff._validate import restore_read_only
-from mrff.errors import MRFFTypeError, ParameterError
 from mrff.feedback import ClosedLoopResult, PIDController, closed_loop, closed_loop_matrices
+from mrff.files.atomic import write_all
 from mrff.models.two_dof import TwoDofStage
 from mrff.reference import Reference
 from mrff.simulate import SimulationResult, simulate, tracking_errors
@@ -322,7 +322,7 @@ def write_experiment(
         written += [f"{names[key]}.png", f"{names[key]}.svg"]
     document = {"experiment": summary, "monte_carlo": sweep_summary}
     write_all([folder / "experiment.json"], [(json.dumps(document, indent=2) + "\n").encode()])
-    from mrff._report_experiment import experiment_markdown
+    from mrff.reproduce.report.experiment import experiment_markdown
 
     markdown = experiment_markdown(
         summary,

@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import math
 
-from mrff._report_base import ROUND_OFF, UNITS, Section, SectionContext, SectionOutput, _e, _table
+from mrff.reproduce.report.base import (
+    ROUND_OFF,
+    UNITS,
+    Section,
+    SectionContext,
+    SectionOutput,
+    _e,
+    _table,
+)
 
 __all__ = ["UNSTABLE_ZEROS_SECTION"]
 
@@ -17,8 +25,8 @@ def _zeros_text(zeros) -> str:
 
 
 def _write(context: SectionContext) -> SectionOutput:
-    from mrff._unstable_zeros_study import unstable_zeros_study
     from mrff.plots import preactuation_figure
+    from mrff.reproduce.unstable_zeros_study import unstable_zeros_study
 
     options = context.study.options
     study = unstable_zeros_study(T_u=options.T_u, progress=context.progress)

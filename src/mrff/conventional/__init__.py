@@ -19,8 +19,6 @@ import control
 import numpy as np
 import scipy.signal
 
-from mrff._axes import siso_axis_models
-from mrff._recursion import propagate
 from mrff._validate import (
     finite_result,
     instance_of,
@@ -30,8 +28,10 @@ from mrff._validate import (
     sequence_argument,
     string_sequence,
 )
+from mrff.conventional.axes import siso_axis_models
 from mrff.errors import DimensionError, FrameError, NonFiniteError, UnsupportedPlantError
 from mrff.multirate import MultirateFeedforward
+from mrff.numerics.recursion import propagate
 from mrff.plant import as_plant, plant_matrices
 from mrff.reference import Reference
 from mrff.signal import FeedforwardSignal
