@@ -38,5 +38,4 @@ from mrff.experiment import Perturbation
 from mrff.experiment import SweepResult
 from mrff.experiment import monte_carlo
 from mrff.experiment import run_experiment
-
-__version__ = "0.1.0"
+from mrff._version import __version__

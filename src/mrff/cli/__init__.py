@@ -19,6 +19,7 @@ from collections.abc import Sequence
 
 from threadpoolctl import threadpool_limits
 
+from mrff._version import __version__
 from mrff.errors import MRFFError, MRFFTypeError
 
 __all__ = ["main"]
@@ -40,8 +41,6 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from mrff import __version__
-
     parser = _OneLineParser(
         prog="mrff",
         description="Multirate feedforward perfect tracking control for MIMO motion systems.",

@@ -11,7 +11,8 @@ while the proposed method keeps the smallest theta_y error. Here the "real stage
 
 :func:`run_experiment` gives one such run. :func:`monte_carlo` repeats it over random
 parameter errors (seeded, ``jobs`` processes) and reports the distribution of the peak
-errors. :func:`write_experiment` writes both, as JSON, figures and a report section.
+errors. :func:`mrff.experiment.write_experiment` (on the report's side,
+:mod:`mrff.reproduce.report.experiment`) writes both, as JSON, figures and a report section.
 
 Feedback reference: each method's *nominal output*, the output of its own design model
 driven by its own feedforward (see :mod:`mrff.feedback`). The proposed method's design model
@@ -20,23 +21,20 @@ G_2 per axis, driven by the SISO multirate signal (for method 2, the signal befo
 precompensator). Every method's nominal output equals ``y_d`` at frame instants, so the
 feedback acts on what the method did not model.
 
-The pieces live in private modules: :mod:`mrff.experiment.perturbation` (the true plant),
+The pieces live in :mod:`mrff.experiment.perturbation` (the true plant),
 :mod:`mrff.experiment.designs` (the three designs), :mod:`mrff.experiment.sweep` (the sweep).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import json
-import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from mrff._validate import restore_read_only
-from mrff.errors import MRFFTypeError, ParameterError
+from mrff.errors import MRFFTypeError
 from mrff.experiment.designs import METHODS, ExperimentConditions, _designs
 from mrff.experiment.perturbation import (
     DEFAULT_EXPERIMENT_PERTURBATION,
@@ -47,14 +45,11 @@ from mrff.experiment.sweep import (
     MAX_SWEEP_SAMPLES,
     SWEPT_PARAMETERS,
     SweepResult,
-    _Progress,  # noqa: F401 (the progress bar, used by the tests)
     available_cpus,
-    check_sweep_options,
     monte_carlo,
     worker_processes,
 )
 from mrff.feedback import ClosedLoopResult, PIDController, closed_loop, closed_loop_matrices
-from mrff.files.atomic import write_all
 from mrff.models.two_dof import TwoDofStage
 from mrff.reference import Reference
 from mrff.simulate import SimulationResult, simulate, tracking_errors
@@ -73,7 +68,6 @@ __all__ = [
     "monte_carlo",
     "run_experiment",
     "worker_processes",
-    "write_experiment",
 ]
 
 
@@ -242,97 +236,3 @@ def run_experiment(
         feedforward_only=alone,
         spectral_radius=float(np.abs(np.linalg.eigvals(F)).max()),
     )
-
-
-# ---- files and the report section ----------------------------------------------------------
-def write_experiment(
-    out_dir,
-    *,
-    jobs: int = 1,
-    samples: int = 200,
-    seed: int = 0,
-    progress: bool = True,
-    perturbation: Perturbation | None = None,
-    spread: float = 0.1,
-) -> dict:
-    """Run :func:`run_experiment` and :func:`monte_carlo`, and write their files to ``out_dir``.
-
-    Writes ``experiment.json`` (the numbers of both) and the figures
-    ``experiment_errors``, ``experiment_inputs`` and ``experiment_sweep`` as PNG and SVG.
-
-    Parameters
-    ----------
-    out_dir : path
-        An existing folder.
-    jobs, samples, seed, spread : int, int, int, float
-        The sweep (:func:`monte_carlo`).
-    progress : bool
-        Progress bar for the sweep on stderr.
-    perturbation : Perturbation, optional
-        The true plant of the single experiment (:data:`DEFAULT_EXPERIMENT_PERTURBATION`).
-
-    Returns
-    -------
-    dict
-        ``{"json": name, "figures": [names], "markdown": report section, "summary": numbers}``;
-        file names are relative to ``out_dir``.
-
-    Raises
-    ------
-    MRFFTypeError
-        For an ``out_dir`` that is not a path, a ``perturbation`` that is not a
-        :class:`Perturbation`, or sweep options of the wrong type.
-    ParameterError
-        If ``out_dir`` is not an existing folder, or for sweep options out of range (all
-        checked before anything runs).
-    """
-    if not isinstance(out_dir, (str, os.PathLike)):
-        raise MRFFTypeError(f"out_dir must be a path (str or Path), got {type(out_dir).__name__}")
-    check_sweep_options(samples=samples, jobs=jobs, seed=seed, spread=spread, progress=progress)
-    if perturbation is not None and not isinstance(perturbation, Perturbation):
-        raise MRFFTypeError(
-            f"perturbation must be a Perturbation, got {type(perturbation).__name__}"
-        )
-    from mrff import plots  # figures are a leaf: matplotlib is only imported here
-
-    folder = Path(out_dir)
-    if not folder.is_dir():
-        raise ParameterError(f"out_dir {str(folder)!r} is not an existing folder")
-    experiment = run_experiment(perturbation)
-    sweep = monte_carlo(samples, seed=seed, spread=spread, jobs=jobs, progress=progress)
-    summary = experiment.summary()
-    sweep_summary = sweep.summary()
-    names = {
-        "errors": "experiment_errors",
-        "inputs": "experiment_inputs",
-        "sweep": "experiment_sweep",
-    }
-    figures = {
-        "errors": plots.experiment_errors_figure(experiment),
-        "inputs": plots.experiment_inputs_figure(experiment),
-        "sweep": plots.sweep_figure(sweep),
-    }
-    written = []
-    for key, figure in figures.items():
-        figure.savefig(folder / f"{names[key]}.png", dpi=130, metadata={"Software": "mrff"})
-        # keep the layout the PNG solved (most of the drawing time) and write no date, so
-        # the same run gives the same SVG
-        figure.set_layout_engine("none")
-        figure.savefig(folder / f"{names[key]}.svg", metadata={"Date": None})
-        written += [f"{names[key]}.png", f"{names[key]}.svg"]
-    document = {"experiment": summary, "monte_carlo": sweep_summary}
-    write_all([folder / "experiment.json"], [(json.dumps(document, indent=2) + "\n").encode()])
-    from mrff.reproduce.report.experiment import experiment_markdown
-
-    markdown = experiment_markdown(
-        summary,
-        sweep_summary,
-        {key: f"![{key}]({stem}.png)\n" for key, stem in names.items()},
-        "## Feedback and model error (the analog of Fig. 7)\n",
-    )
-    return {
-        "json": "experiment.json",
-        "figures": written,
-        "markdown": markdown,
-        "summary": document,
-    }

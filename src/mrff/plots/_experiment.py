@@ -158,7 +158,7 @@ def sweep_figure(sweep, *, units: Mapping[str, str] | None = None) -> Figure:
         ``T_u`` with feedback (whiskers at the 5th and 95th percentiles), every sample drawn
         as a dot, on a log axis.
     """
-    from mrff.experiment import METHODS
+    from mrff.experiment.designs import METHODS
 
     units = dict(SI_UNITS if units is None else units)
     p = len(sweep.output_names)

@@ -28,6 +28,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mrff._version import __version__
 from mrff.reproduce.case_study import (
     METHODS,
     CaseStudy,
@@ -155,8 +156,6 @@ def reproduce(
     (SIGINT, SIGTERM) the temporary folder is removed and ``out`` holds exactly the files
     it held before; files that :func:`reproduce` did not write are never changed.
     """
-    from mrff import __version__
-
     target = Path(DEFAULT_OUT if out is None else out).expanduser().absolute()
     check_target(target, merge=merge)
     if sections is None:

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
-    from mrff.reproduce import CaseStudy
+    from mrff.reproduce.case_study import CaseStudy
 
 __all__ = ["ROUND_OFF", "Section", "SectionContext", "SectionOutput"]
 

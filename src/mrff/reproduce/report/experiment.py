@@ -2,19 +2,26 @@
 (``mrff reproduce --experiment``).
 
 The numbers go into ``results.json`` under ``"experiment"`` (one run on the perturbed plant)
-and ``"monte_carlo"`` (the sweep); :func:`experiment_markdown` is also what
-:func:`mrff.experiment.write_experiment` writes.
+and ``"monte_carlo"`` (the sweep). :func:`write_experiment` (public as
+:func:`mrff.experiment.write_experiment`) runs the same experiment on its own and writes its
+files and this section's Markdown (:func:`experiment_markdown`) into a folder.
 """
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import dataclass
 from numbers import Integral
+from pathlib import Path
 
 from mrff.errors import MRFFTypeError, ParameterError
+from mrff.experiment import Perturbation, monte_carlo, run_experiment, worker_processes
+from mrff.experiment.sweep import check_sweep_options
+from mrff.files.atomic import write_all
 from mrff.reproduce.report.base import UNITS, Section, SectionContext, SectionOutput, _table
 
-__all__ = ["ExperimentOptions", "experiment_markdown", "experiment_section"]
+__all__ = ["ExperimentOptions", "experiment_markdown", "experiment_section", "write_experiment"]
 
 _LABELS = {
     "proposed": "proposed (MIMO multirate)",
@@ -234,8 +241,11 @@ def experiment_section(options: ExperimentOptions | None = None) -> Section:
         raise MRFFTypeError(f"options must be ExperimentOptions, got {type(options).__name__}")
 
     def write(context: SectionContext) -> SectionOutput:
-        from mrff import plots
-        from mrff.experiment import monte_carlo, run_experiment, worker_processes
+        from mrff.plots import (  # figures are a leaf: matplotlib is only imported here
+            experiment_errors_figure,
+            experiment_inputs_figure,
+            sweep_figure,
+        )
 
         study = context.study.options
         common = {"T_u": study.T_u, "indices": study.indices, "nominal_kind": study.g2}
@@ -257,18 +267,18 @@ def experiment_section(options: ExperimentOptions | None = None) -> Section:
         context.progress("feedback experiment: drawing the figures")
         figures = {
             "errors": context.save_figure(
-                plots.experiment_errors_figure(experiment),
+                experiment_errors_figure(experiment),
                 "experiment_errors",
                 "Tracking errors with PID feedback on the perturbed plant (analog of Fig. 7). "
                 "Bottom: log scale, solid with feedback, dashed feedforward only.",
             ),
             "inputs": context.save_figure(
-                plots.experiment_inputs_figure(experiment),
+                experiment_inputs_figure(experiment),
                 "experiment_inputs",
                 "Plant inputs with feedback: total (left) and the feedback part (right).",
             ),
             "sweep": context.save_figure(
-                plots.sweep_figure(sweep),
+                sweep_figure(sweep),
                 "experiment_sweep",
                 f"Peak tracking error with feedback over {sweep.samples} random plants: box "
                 "from the 25th to the 75th percentile, whiskers at the 5th and 95th, every "
@@ -285,3 +295,99 @@ def experiment_section(options: ExperimentOptions | None = None) -> Section:
         return SectionOutput(markdown, {"experiment": summary, "monte_carlo": sweep_summary})
 
     return Section("experiment", write)
+
+
+# ---- the experiment on its own: its files and this section's Markdown --------------------------
+def write_experiment(
+    out_dir,
+    *,
+    jobs: int = 1,
+    samples: int = 200,
+    seed: int = 0,
+    progress: bool = True,
+    perturbation: Perturbation | None = None,
+    spread: float = 0.1,
+) -> dict:
+    """Run :func:`run_experiment` and :func:`monte_carlo`, and write their files to ``out_dir``.
+
+    Writes ``experiment.json`` (the numbers of both) and the figures
+    ``experiment_errors``, ``experiment_inputs`` and ``experiment_sweep`` as PNG and SVG.
+
+    Parameters
+    ----------
+    out_dir : path
+        An existing folder.
+    jobs, samples, seed, spread : int, int, int, float
+        The sweep (:func:`monte_carlo`).
+    progress : bool
+        Progress bar for the sweep on stderr.
+    perturbation : Perturbation, optional
+        The true plant of the single experiment (:data:`DEFAULT_EXPERIMENT_PERTURBATION`).
+
+    Returns
+    -------
+    dict
+        ``{"json": name, "figures": [names], "markdown": report section, "summary": numbers}``;
+        file names are relative to ``out_dir``.
+
+    Raises
+    ------
+    MRFFTypeError
+        For an ``out_dir`` that is not a path, a ``perturbation`` that is not a
+        :class:`Perturbation`, or sweep options of the wrong type.
+    ParameterError
+        If ``out_dir`` is not an existing folder, or for sweep options out of range (all
+        checked before anything runs).
+    """
+    if not isinstance(out_dir, (str, os.PathLike)):
+        raise MRFFTypeError(f"out_dir must be a path (str or Path), got {type(out_dir).__name__}")
+    check_sweep_options(samples=samples, jobs=jobs, seed=seed, spread=spread, progress=progress)
+    if perturbation is not None and not isinstance(perturbation, Perturbation):
+        raise MRFFTypeError(
+            f"perturbation must be a Perturbation, got {type(perturbation).__name__}"
+        )
+    from mrff.plots import (  # figures are a leaf: matplotlib is only imported here
+        experiment_errors_figure,
+        experiment_inputs_figure,
+        sweep_figure,
+    )
+
+    folder = Path(out_dir)
+    if not folder.is_dir():
+        raise ParameterError(f"out_dir {str(folder)!r} is not an existing folder")
+    experiment = run_experiment(perturbation)
+    sweep = monte_carlo(samples, seed=seed, spread=spread, jobs=jobs, progress=progress)
+    summary = experiment.summary()
+    sweep_summary = sweep.summary()
+    names = {
+        "errors": "experiment_errors",
+        "inputs": "experiment_inputs",
+        "sweep": "experiment_sweep",
+    }
+    figures = {
+        "errors": experiment_errors_figure(experiment),
+        "inputs": experiment_inputs_figure(experiment),
+        "sweep": sweep_figure(sweep),
+    }
+    written = []
+    for key, figure in figures.items():
+        figure.savefig(folder / f"{names[key]}.png", dpi=130, metadata={"Software": "mrff"})
+        # keep the layout the PNG solved (most of the drawing time) and write no date, so
+        # the same run gives the same SVG
+        figure.set_layout_engine("none")
+        figure.savefig(folder / f"{names[key]}.svg", metadata={"Date": None})
+        written += [f"{names[key]}.png", f"{names[key]}.svg"]
+    document = {"experiment": summary, "monte_carlo": sweep_summary}
+    write_all([folder / "experiment.json"], [(json.dumps(document, indent=2) + "\n").encode()])
+    markdown = experiment_markdown(
+        summary,
+        sweep_summary,
+        {key: f"![{key}]({stem}.png)\n" for key, stem in names.items()},
+        "## Feedback and model error (the analog of Fig. 7)\n",
+    )
+    return {
+        "json": "experiment.json",
+        "figures": written,
+        "markdown": markdown,
+        "summary": document,
+    }

@@ -20,7 +20,7 @@ from mrff.reproduce.report.base import (
 )
 
 if TYPE_CHECKING:
-    from mrff.reproduce import CaseStudy
+    from mrff.reproduce.case_study import CaseStudy
 
 __all__ = ["PAPER_SECTIONS"]
 
