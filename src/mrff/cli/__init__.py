@@ -1,6 +1,7 @@
 """The ``mrff`` command.
 
-Each subcommand lives in its own module, which provides ``configure(parser)`` to add its
+Each subcommand lives in its own module of this package (``model``, ``design``,
+``reproduce``), which provides ``configure(parser)`` to add its
 options and ``run(arguments) -> int``. Errors that mrff raises on bad input (``MRFFError``,
 ``MRFFTypeError``), a file system error (any ``OSError``) or a bad option become one line on
 stderr and exit code 2; anything unexpected becomes one line and exit code 1 (see

@@ -1,8 +1,9 @@
 """Feedback on a perturbed plant: the analog of the paper's experiment (Fig. 7), and a sweep.
 
-What the modules hold (see :mod:`mrff.experiment.run` for the method): ``run`` one
+What the modules hold (see :mod:`mrff.experiment.run` for the method; the public names
+are all here): ``run`` one
 experiment (:func:`run_experiment`), ``perturbation`` the true plant, ``designs`` the three
-designs, ``sweep`` the Monte-Carlo sweep (:func:`monte_carlo`). All public names are here;
+designs, ``sweep`` the Monte-Carlo sweep (:func:`monte_carlo`).
 :func:`write_experiment` (files, figures and Markdown) lives on the report's side and is
 loaded on first use (see ``__getattr__`` below).
 """

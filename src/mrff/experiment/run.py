@@ -36,39 +36,13 @@ import numpy as np
 from mrff._validate import restore_read_only
 from mrff.errors import MRFFTypeError
 from mrff.experiment.designs import METHODS, ExperimentConditions, _designs
-from mrff.experiment.perturbation import (
-    DEFAULT_EXPERIMENT_PERTURBATION,
-    Perturbation,
-    add_output_resonance,
-)
-from mrff.experiment.sweep import (
-    MAX_SWEEP_SAMPLES,
-    SWEPT_PARAMETERS,
-    SweepResult,
-    available_cpus,
-    monte_carlo,
-    worker_processes,
-)
+from mrff.experiment.perturbation import DEFAULT_EXPERIMENT_PERTURBATION, Perturbation
 from mrff.feedback import ClosedLoopResult, PIDController, closed_loop, closed_loop_matrices
 from mrff.models.two_dof import TwoDofStage
 from mrff.reference import Reference
 from mrff.simulate import SimulationResult, simulate, tracking_errors
 
-__all__ = [
-    "DEFAULT_EXPERIMENT_PERTURBATION",
-    "MAX_SWEEP_SAMPLES",
-    "METHODS",
-    "SWEPT_PARAMETERS",
-    "ExperimentConditions",
-    "ExperimentResult",
-    "Perturbation",
-    "SweepResult",
-    "add_output_resonance",
-    "available_cpus",
-    "monte_carlo",
-    "run_experiment",
-    "worker_processes",
-]
+__all__ = ["ExperimentResult", "run_experiment"]
 
 
 @dataclass(frozen=True)

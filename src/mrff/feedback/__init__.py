@@ -52,8 +52,9 @@ al., 2001). The alternative, ``"desired"``, is the sampled ``y_d(k T_y)``. It ma
 feedback also correct a method's own modelling shortcuts, the way the paper's conventional
 method 1 relies on feedback to suppress the coupling.
 
-The code lives in two private modules: ``_pid`` (the design rule) and ``_closed_loop``
-(the sampled-data loop). This module is the public surface.
+The code lives in two internal modules: :mod:`~mrff.feedback.pid` (the design rule) and
+:mod:`~mrff.feedback.closed_loop` (the sampled-data loop). This package is the public
+surface.
 """
 
 from mrff.feedback.closed_loop import (

@@ -23,10 +23,10 @@ written file: they are escaped and quoted in CSV headers and escaped in C commen
 the CSV and ``.npz`` tables give them back exactly. ``docs/file-formats.md`` documents the
 formats and these rules.
 
-The code lives in private modules, one per job: ``_plant_files`` (plant and design
-files), ``_reference_files`` (knot tables), ``_tables`` (feedforward tables),
-``_file_readers`` (CSV/npz/mat pieces and error messages) and ``_atomic`` (atomic
-writes). This module is the public surface.
+The code lives in internal modules, one per job: ``plant_files`` (plant and design
+files), ``reference_files`` (knot tables), ``tables`` (feedforward tables), ``readers``
+(CSV/npz/mat pieces and error messages) and ``atomic`` (atomic writes, also used by the
+results folder of :mod:`mrff.reproduce`). This package is the public surface.
 """
 
 from mrff.files.plant_files import PLANT_EXTENSIONS, DesignFile, read_design_file, read_plant

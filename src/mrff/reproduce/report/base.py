@@ -1,9 +1,9 @@
 """The pieces of the reproduction report: sections, their context, and formatting helpers.
 
-A :class:`Section` turns a :class:`~mrff.reproduce.CaseStudy` (and whatever study it runs
+A :class:`Section` turns a :class:`~mrff.reproduce.case_study.CaseStudy` (and whatever study it runs
 itself) into a piece of Markdown, its figures and its entries of ``results.json``. Every
 sentence that states a result is computed from the numbers, so the text stays true when the
-options change. The sections themselves are in ``mrff._report_*``; the report's order is
+options change. The sections themselves are the other modules of this package; the report's order is
 :func:`mrff.reproduce.report.report_sections`.
 """
 
@@ -72,14 +72,23 @@ class SectionContext:
 
     def save_figure(self, figure, stem: str, caption: str) -> str:
         """Save ``figure`` as ``stem.png`` and ``stem.svg``; return its Markdown."""
-        figure.savefig(self.directory / f"{stem}.png", dpi=130, metadata={"Software": "mrff"})
-        # The layout (figure-relative, sizes in points) is the same for both formats: keep the
-        # one the PNG computed instead of solving it again; it is most of the drawing time.
-        figure.set_layout_engine("none")
-        # no date in the metadata: the same study gives the same file
-        figure.savefig(self.directory / f"{stem}.svg", metadata={"Date": None})
-        self.files += [f"{stem}.png", f"{stem}.svg"]
+        self.files += save_png_and_svg(figure, self.directory, stem)
         return f"![{caption}]({stem}.png)\n\n*{caption}* ([SVG]({stem}.svg))\n"
+
+
+def save_png_and_svg(figure, directory: Path, stem: str) -> list[str]:
+    """Save a matplotlib ``figure`` as ``directory/stem.png`` and ``.svg``; return the names.
+
+    The same figure gives the same files: no date in the metadata, and the SVG keeps the
+    layout the PNG solved.
+    """
+    figure.savefig(directory / f"{stem}.png", dpi=130, metadata={"Software": "mrff"})
+    # The layout (figure-relative, sizes in points) is the same for both formats: keep the
+    # one the PNG computed instead of solving it again; it is most of the drawing time.
+    figure.set_layout_engine("none")
+    # no date in the metadata: the same study gives the same file
+    figure.savefig(directory / f"{stem}.svg", metadata={"Date": None})
+    return [f"{stem}.png", f"{stem}.svg"]
 
 
 @dataclass(frozen=True)

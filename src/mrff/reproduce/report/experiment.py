@@ -19,7 +19,14 @@ from mrff.errors import MRFFTypeError, ParameterError
 from mrff.experiment import Perturbation, monte_carlo, run_experiment, worker_processes
 from mrff.experiment.sweep import check_sweep_options
 from mrff.files.atomic import write_all
-from mrff.reproduce.report.base import UNITS, Section, SectionContext, SectionOutput, _table
+from mrff.reproduce.report.base import (
+    UNITS,
+    Section,
+    SectionContext,
+    SectionOutput,
+    _table,
+    save_png_and_svg,
+)
 
 __all__ = ["ExperimentOptions", "experiment_markdown", "experiment_section", "write_experiment"]
 
@@ -371,12 +378,7 @@ def write_experiment(
     }
     written = []
     for key, figure in figures.items():
-        figure.savefig(folder / f"{names[key]}.png", dpi=130, metadata={"Software": "mrff"})
-        # keep the layout the PNG solved (most of the drawing time) and write no date, so
-        # the same run gives the same SVG
-        figure.set_layout_engine("none")
-        figure.savefig(folder / f"{names[key]}.svg", metadata={"Date": None})
-        written += [f"{names[key]}.png", f"{names[key]}.svg"]
+        written += save_png_and_svg(figure, folder, names[key])
     document = {"experiment": summary, "monte_carlo": sweep_summary}
     write_all([folder / "experiment.json"], [(json.dumps(document, indent=2) + "\n").encode()])
     markdown = experiment_markdown(
