@@ -1,6 +1,7 @@
 """The ``mrff`` command.
 
-Each subcommand lives in its own module, which provides ``configure(parser)`` to add its
+Each subcommand lives in its own module of this package (``model``, ``design``,
+``reproduce``), which provides ``configure(parser)`` to add its
 options and ``run(arguments) -> int``. Errors that mrff raises on bad input (``MRFFError``,
 ``MRFFTypeError``), a file system error (any ``OSError``) or a bad option become one line on
 stderr and exit code 2; anything unexpected becomes one line and exit code 1 (see
@@ -19,6 +20,7 @@ from collections.abc import Sequence
 
 from threadpoolctl import threadpool_limits
 
+from mrff._version import __version__
 from mrff.errors import MRFFError, MRFFTypeError
 
 __all__ = ["main"]
@@ -26,9 +28,9 @@ __all__ = ["main"]
 # name -> (module, one-line help). Modules are imported only when their command runs, so
 # that ``mrff --help`` stays fast and a broken leaf cannot break the others.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "model": ("mrff._cli_model", "print the paper's 2-DOF stage model (Table I, eqs. 50-52)"),
-    "design": ("mrff._cli_design", "design a verified multirate feedforward for a plant file"),
-    "reproduce": ("mrff._cli_reproduce", "the paper's case study: results, figures, report"),
+    "model": ("mrff.cli.model", "print the paper's 2-DOF stage model (Table I, eqs. 50-52)"),
+    "design": ("mrff.cli.design", "design a verified multirate feedforward for a plant file"),
+    "reproduce": ("mrff.cli.reproduce", "the paper's case study: results, figures, report"),
 }
 
 
@@ -40,8 +42,6 @@ class _OneLineParser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from mrff import __version__
-
     parser = _OneLineParser(
         prog="mrff",
         description="Multirate feedforward perfect tracking control for MIMO motion systems.",
