@@ -26,7 +26,11 @@ the tested block comes from:
 - staircase of the inverse: a new row block's input part, after removing the rows that
   already fixed ``u``, against ``rtol ||B_s||``; a new constraint row, after removing the
   earlier constraints, against ``rtol max(||A_s||, ||rows||)``;
-- zero at ``s = 0``: an eigenvalue of ``J`` with ``|z| <=`` :data:`ORIGIN_RTOL` ``||A_s||_1``.
+- zero at ``s = 0``: an eigenvalue of ``J`` with ``|z| <=`` :data:`ORIGIN_RTOL` times
+  :func:`zero_scale` (the 1-norm of the diagonally balanced zero dynamics ``J``: the
+  absolute error of a computed zero scales with it, and it depends neither on the units of
+  the states nor on fast poles far from the zeros); likewise ``|Re z| <= axis_rtol``
+  :func:`zero_scale` is "on the imaginary axis" (:func:`mrff.state_trajectory`).
 
 :data:`CONTROLLABILITY_RTOL` is the threshold :mod:`mrff.multirate` uses for the same
 staircase (it has no ``rtol`` argument).
@@ -51,15 +55,22 @@ __all__ = [
     "check_plant",
     "svd_core",
     "uncontrollable_modes",
+    "zero_scale",
 ]
 
 #: Relative threshold of the controllability staircase used by :mod:`mrff.multirate`.
 CONTROLLABILITY_RTOL = 1e-10
-#: Zeros with ``|z| <= ORIGIN_RTOL ||A_s||_1`` (balanced ``A``) count as zeros at ``s = 0``
+#: Zeros with ``|z| <= ORIGIN_RTOL zero_scale(J)`` count as zeros at ``s = 0``
 #: (the default ``axis_rtol`` of :func:`mrff.state_trajectory`).
 ORIGIN_RTOL = 1e-8
-#: Most sweeps of the balancing iteration (it stops earlier when no exponent changes).
-_BALANCING_SWEEPS = 100
+#: Largest base-2 exponent of a balancing factor (``2^±400`` keeps products exact).
+_EXPONENT_LIMIT = 400
+#: Weight ``mu`` of the pull towards the Curtis-Reid scaling in :func:`balance` (per
+#: octave squared, against the natural log of the Frobenius norm squared): it only
+#: decides directions the norm does not (states that no input reaches or no output sees).
+_PROXIMAL_WEIGHT = 1e-4
+#: Most Newton steps of :func:`balance` (it converges quadratically, in ~10-30 steps).
+_NEWTON_STEPS = 200
 #: Canonical method: refuse when ``eps`` times the condition number of the (balanced,
 #: column-equilibrated) controllability matrix exceeds this (condition number ~4.5e7): the
 #: canonical error is then ~1e-9 of x_d or worse where the SVD method keeps ~1e-12 (measured
@@ -115,24 +126,37 @@ def _scaled(A, B, C, state, inputs, outputs):
     )
 
 
-def _exponent(ratio: np.ndarray) -> np.ndarray:
-    """``round(log2(ratio))`` where ``ratio`` is positive and finite, else 0."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        exponent = np.round(np.log2(ratio))
-    return np.where(np.isfinite(exponent), exponent, 0.0)
-
-
 def balance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Balancing:
-    """Diagonal power-of-two balancing of a plant, in the spirit of SLICOT TB01ID.
+    r"""Diagonal power-of-two scaling of states, inputs and outputs, the same (up to the
+    rounding to powers of two) for a plant and for every diagonal rescaling of it.
 
-    Alternates (i) the input and output scalings that give every column of ``B_s`` and
-    every row of ``C_s`` a largest entry in ``[0.5, 1)`` ... ``[1, 2)``, with (ii) Osborne
-    sweeps over the states that equalize the 1-norm of row ``i`` of ``[A_s, B_s]`` and of
-    column ``i`` of ``[A_s; C_s]`` (diagonal of ``A`` excluded), until no exponent changes.
-    Both steps are equivariant under a diagonal rescaling of states, inputs and outputs,
-    so the balanced plant (and every decision taken on it) is the same, up to powers of
-    two, for any such rescaling of the user's plant: for example, a modal HDD model whose
-    entries span 1e-7 ... 1e17 becomes one with entries of comparable size.
+    The base-2 exponents ``x = (d, e, f)`` of states, inputs and outputs minimize the
+    strictly convex function
+
+    .. math:: \Phi(x) = \ln \Big(\sum_{\text{entries}} |m_{rc}|^2 4^{x_c - x_r}\Big)
+              + \mu \|x - x_0\|^2
+
+    over the nonzero entries ``m_rc`` of ``[[A, B], [C, 0]]`` (row node ``r``, column node
+    ``c``; the diagonal of ``A`` is invariant and left out), i.e. the Frobenius norm of the
+    scaled matrix, as the Osborne iteration of SLICOT TB01ID / LAPACK gebal does, but solved
+    to convergence (Newton's method on the convex ``Phi``) instead of stopped at one of many
+    power-of-two fixed points (on a lag chain those were up to ``2^47`` apart). Small
+    entries (round-off) carry no weight. Two terms make the minimizer unique and bounded,
+    both equivariant:
+
+    - ``x_0``, the Curtis-Reid scaling (least squares of ``log2|m_rc| + x_c - x_r``, a
+      graph Laplacian; its solution moves by exactly ``-log2 t`` when the plant is
+      rescaled by ``diag(t)``), with the small weight ``mu`` (:data:`_PROXIMAL_WEIGHT`);
+    - a virtual entry from each output back to an input (``y_l -> u_k``, ``k = l mod m``
+      and ``l = k mod p``), of the median size of the Curtis-Reid scaled entries, which
+      closes every input-to-output path into a cycle (without it, shrinking ``B`` and
+      ``C`` would lower the norm without bound).
+
+    So the balanced matrices of a plant and of any diagonal rescaling of its states,
+    inputs and outputs agree entry by entry to within a factor 4 (the rounding of the two
+    exponents of each entry), and so does every decision taken on them. For example, a
+    modal HDD model whose entries span 1e-7 ... 1e17 becomes one whose entries span about
+    the range of its natural frequencies.
 
     Parameters
     ----------
@@ -141,42 +165,122 @@ def balance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Balancing:
     Returns
     -------
     Balancing
+
+    Notes
+    -----
+    A. R. Curtis and J. K. Reid, "On the automatic scaling of matrices for Gaussian
+    elimination", J. Inst. Maths Applics 10 (1972) 118-124; E. E. Osborne, "On
+    pre-conditioning of matrices", J. ACM 7 (1960) 338-345 (the scaled matrix of least
+    Frobenius norm is unique for an irreducible matrix).
     """
     n, m = B.shape
     p = C.shape[0]
-    state, inputs, outputs = np.zeros(n), np.zeros(m), np.zeros(p)
-    absA = np.abs(A)
-    np.fill_diagonal(absA, 0.0)
-    absB, absC = np.abs(B), np.abs(C)
-    for _ in range(_BALANCING_SWEEPS):
-        s = np.ldexp(1.0, state.astype(int))
-        # inputs and outputs: largest entry of each column of B_s / row of C_s near 1
-        u, y = np.ldexp(1.0, inputs.astype(int)), np.ldexp(1.0, outputs.astype(int))
-        column_size = np.max(absB / s[:, None], axis=0, initial=0.0) * u
-        row_size = np.max(absC * s[None, :], axis=1, initial=0.0) / y
-        inputs_new = inputs - _exponent(column_size)
-        outputs_new = outputs + _exponent(row_size)
-        changed = bool(np.any(inputs_new != inputs) or np.any(outputs_new != outputs))
-        inputs, outputs = inputs_new, outputs_new
-        u, y = np.ldexp(1.0, inputs.astype(int)), np.ldexp(1.0, outputs.astype(int))
-        Bu = absB * u[None, :]
-        Cy = absC / y[:, None]
-        for i in range(n):  # Gauss-Seidel (Osborne) sweep over the states
-            s = np.ldexp(1.0, state.astype(int))
-            row = (absA[i] @ s) / s[i] + Bu[i].sum() / s[i]
-            column = (absA[:, i] @ (1.0 / s)) * s[i] + (Cy[:, i].sum()) * s[i]
-            if row == 0.0 or column == 0.0:
-                continue
-            with np.errstate(divide="ignore"):
-                log_ratio = float(np.log2(row / column))
-            step = float(np.round(0.5 * log_ratio)) if abs(log_ratio) >= 2.0 else 0.0
-            if step:
-                state[i] += step
-                changed = True
-        if not changed:
-            break
+    row, column, log = _entry_graph(A, B, C)
+    exponents = np.zeros(n + m + p)
+    if row.size and np.all(np.isfinite(log)):
+        start = _curtis_reid(row, column, log, n + m + p)
+        row, column, log = _with_virtual_entries(row, column, log, start, n, m, p)
+        exponents = _least_frobenius(row, column, log, start)
+        exponents = np.round(exponents)
+        exponents[~np.isfinite(exponents)] = 0.0
+        # powers of two that stay representable (keeps the scaling exact)
+        exponents = np.clip(exponents, -_EXPONENT_LIMIT, _EXPONENT_LIMIT)
+    state, inputs, outputs = exponents[:n], exponents[n : n + m], exponents[n + m :]
     As, Bs, Cs = _scaled(A, B, C, state, inputs, outputs)
     return Balancing(As, Bs, Cs, state, inputs, outputs)
+
+
+def _entry_graph(A, B, C):
+    """Row node, column node and ``log2|entry|`` of every nonzero entry of
+    ``[[A, B], [C, 0]]`` off the diagonal of ``A``; nodes are states ``0..n-1``, inputs
+    ``n..n+m-1``, outputs ``n+m..n+m+p-1``."""
+    n, m = B.shape
+    rows, columns, logs = [], [], []
+    for matrix, row_offset, column_offset in ((A, 0, 0), (B, 0, n), (C, n + m, 0)):
+        i, j = np.nonzero(matrix)
+        if matrix is A:
+            keep = i != j
+            i, j = i[keep], j[keep]
+        rows.append(i + row_offset)
+        columns.append(j + column_offset)
+        with np.errstate(divide="ignore"):
+            logs.append(np.log2(np.abs(matrix[i, j])))
+    return tuple(np.concatenate(parts) for parts in (rows, columns, logs))
+
+
+def _laplacian(row, column, weight, size):
+    """``sum_e weight_e (e_c - e_r)(e_c - e_r)^T``."""
+    laplacian = np.zeros((size, size))
+    np.add.at(laplacian, (row, row), weight)
+    np.add.at(laplacian, (column, column), weight)
+    np.add.at(laplacian, (row, column), -weight)
+    np.add.at(laplacian, (column, row), -weight)
+    return laplacian
+
+
+def _curtis_reid(row, column, log, size):
+    """Minimum-norm ``x`` of ``sum_e (log_e + x_c - x_r)^2`` (normal equations with the
+    graph Laplacian)."""
+    rhs = np.zeros(size)
+    np.add.at(rhs, row, log)
+    np.add.at(rhs, column, -log)
+    laplacian = _laplacian(row, column, np.ones(row.size), size)
+    return scipy.linalg.lstsq(laplacian, rhs, lapack_driver="gelsd")[0]
+
+
+def _with_virtual_entries(row, column, log, start, n, m, p):
+    """Add the entries ``y_l -> u_k`` (row: input node, column: output node) of the
+    median Curtis-Reid scaled size, which close every input-output path into a cycle."""
+    typical = float(np.median(log + start[column] - start[row]))
+    pairs = {(k, k % p) for k in range(m)} | {(l % m, l) for l in range(p)}
+    inputs = np.array([n + k for k, _ in sorted(pairs)], dtype=int)
+    outputs = np.array([n + m + l for _, l in sorted(pairs)], dtype=int)
+    virtual = typical - (start[outputs] - start[inputs])
+    return (
+        np.concatenate([row, inputs]),
+        np.concatenate([column, outputs]),
+        np.concatenate([log, virtual]),
+    )
+
+
+def _least_frobenius(row, column, log, start):
+    """Newton's method with backtracking on the convex ``Phi`` of :func:`balance`."""
+    size = start.size
+    factor = 2.0 * np.log(2.0)  # |m|^2 4^r = exp(factor (log2|m| + r))
+    direction = np.zeros(size)
+
+    def objective(x):
+        exponent = factor * (log + x[column] - x[row])
+        top = exponent.max()
+        weights = np.exp(exponent - top)
+        total = weights.sum()
+        value = top + np.log(total) + _PROXIMAL_WEIGHT * float(np.sum((x - start) ** 2))
+        return value, weights / total
+
+    x = start.copy()
+    value, probability = objective(x)
+    for _ in range(_NEWTON_STEPS):
+        # gradient and Hessian of ln sum exp(factor v_e^T x + ...) + mu ||x - x0||^2
+        mean = np.zeros(size)
+        np.add.at(mean, column, probability)
+        np.add.at(mean, row, -probability)
+        gradient = factor * mean + 2.0 * _PROXIMAL_WEIGHT * (x - start)
+        hessian = factor**2 * (_laplacian(row, column, probability, size) - np.outer(mean, mean))
+        hessian[np.diag_indices(size)] += 2.0 * _PROXIMAL_WEIGHT
+        direction = -np.linalg.solve(hessian, gradient)
+        decrement = -float(gradient @ direction)
+        if decrement <= 1e-14 or np.abs(direction).max() <= 1e-9:
+            break
+        step = 1.0
+        while step > 1e-10:
+            trial_value, trial_probability = objective(x + step * direction)
+            if trial_value <= value - 0.25 * step * decrement:
+                break
+            step *= 0.5
+        else:
+            break
+        x, value, probability = x + step * direction, trial_value, trial_probability
+    return x
 
 
 @dataclass(frozen=True)
@@ -319,14 +423,14 @@ def _sorted_eigenvalues(matrix: np.ndarray) -> np.ndarray:
     return values[np.lexsort((values.imag, values.real))]
 
 
-def _clean(coefficients: np.ndarray, rtol: float) -> np.ndarray:
-    """Set round-off entries to exactly zero, per derivative order: an entry of the
-    coefficient of ``y^(k)`` below ``rtol`` times the largest one of that order is the
-    residue of a rotation, not a dependence on ``y^(k)``."""
+def _clean(coefficients: np.ndarray, magnitudes: np.ndarray, rtol: float) -> np.ndarray:
+    """Set round-off entries to exactly zero: an entry below ``rtol`` times its own
+    magnitude bound (``magnitudes``: the same sums and products taken over absolute
+    values, the elementwise scale of their round-off) is the residue of a cancellation,
+    not a dependence on that output derivative. Entrywise, so it does not depend on how
+    differently the states (rows) are scaled."""
     cleaned = coefficients.copy()
-    for order in range(cleaned.shape[0]):
-        largest = np.abs(cleaned[order]).max(initial=0.0)
-        cleaned[order][np.abs(cleaned[order]) <= rtol * largest] = 0.0
+    cleaned[np.abs(cleaned) <= rtol * magnitudes] = 0.0
     return cleaned
 
 
@@ -359,14 +463,10 @@ def _shift(coefficients: np.ndarray) -> np.ndarray:
     return np.concatenate([np.zeros((1, *coefficients.shape[1:])), coefficients])
 
 
-def _dependent_part_vanishes(residual: np.ndarray, parts: tuple, rtol: float) -> bool:
-    """``residual`` (coefficients of ``0 = residual(y)``) is zero up to round-off of the
-    ``parts`` it was computed from, order by order."""
-    for order in range(residual.shape[0]):
-        scale = max(np.abs(part[order]).max(initial=0.0) for part in parts)
-        if np.abs(residual[order]).max(initial=0.0) > 1e3 * rtol * max(scale, 1e-300):
-            return False
-    return True
+def _dependent_part_vanishes(residual: np.ndarray, magnitudes: np.ndarray, rtol: float) -> bool:
+    """``residual`` (coefficients of ``0 = residual(y)``) is zero up to round-off,
+    entry by entry against its magnitude bound (see :func:`_clean`)."""
+    return bool(np.all(np.abs(residual) <= 1e3 * rtol * magnitudes))
 
 
 class _Staircase:
@@ -419,10 +519,12 @@ class _Staircase:
         # remove the input directions that the earlier input rows already fix
         K = rows_u @ self.F_u.T
         rhs, fixed = _combine(rhs, _left(K, self.F))
+        magnitudes = np.abs(rhs) + _left(np.abs(K), np.abs(_pad(self.F, rhs.shape[0])))
         rows_x, rows_u, rhs = rows_x - K @ self.F_x, rows_u - K @ self.F_u, rhs - fixed
         U, singular_values, Wt = np.linalg.svd(rows_u)
         rank = int(np.count_nonzero(singular_values > self.rtol * self.norm_B))
-        rows_x, rhs = U.T @ rows_x, _clean(_left(U.T, rhs), self.rtol)
+        rhs = _clean(_left(U.T, rhs), _left(np.abs(U.T), magnitudes), self.rtol)
+        rows_x = U.T @ rows_x
         scale = 1.0 / singular_values[:rank]
         F, new = _combine(self.F, rhs[:, :rank] * scale[None, :, None])
         self.F = np.concatenate([F, new], axis=1)
@@ -437,12 +539,14 @@ class _Staircase:
         # the part of the rows inside range S^T is fixed already
         P = rows @ self.S.T
         rhs, known = _combine(rhs, _left(P, self.Y))
+        magnitudes = np.abs(rhs) + _left(np.abs(P), np.abs(_pad(self.Y, rhs.shape[0])))
         outside, rhs_outside = rows - P @ self.S, rhs - known
         U, singular_values, Vt = np.linalg.svd(outside)
         scale = max(self.norm_A, np.linalg.norm(rows, 2))
         rank = int(np.count_nonzero(singular_values > self.rtol * scale))
         rhs_rotated = _left(U.T, rhs_outside)
-        if not _dependent_part_vanishes(rhs_rotated[:, rank:], (rhs, known), self.rtol):
+        magnitudes = _left(np.abs(U.T), magnitudes)
+        if not _dependent_part_vanishes(rhs_rotated[:, rank:], magnitudes[:, rank:], self.rtol):
             raise _not_invertible(
                 "a combination of output derivatives is identically zero: the outputs are "
                 "not independent"
@@ -450,7 +554,8 @@ class _Staircase:
         if rank == 0:
             return np.zeros((0, n)), rhs[:, :0]
         new_rows = Vt[:rank]
-        new_rhs = _clean(rhs_rotated[:, :rank] / singular_values[None, :rank, None], self.rtol)
+        inverse = 1.0 / singular_values[None, :rank, None]
+        new_rhs = _clean(rhs_rotated[:, :rank] * inverse, magnitudes[:, :rank] * inverse, self.rtol)
         Y, new = _combine(self.Y, new_rhs)
         self.S, self.Y = np.vstack([self.S, new_rows]), np.concatenate([Y, new], axis=1)
         return new_rows, new_rhs
@@ -481,13 +586,35 @@ def svd_core(A, B, C, *, rtol: float, refuse_zero_at_origin: bool = True) -> Cor
     balanced = balance(A, B, C)
     core = _balanced_svd_core(balanced.A, balanced.B, balanced.C, rtol)
     if refuse_zero_at_origin and core.J.size:
-        _refuse_zero_at_origin(core.J, balanced.A)
+        _refuse_zero_at_origin(core.J)
     return _to_user(core, balanced)
 
 
-def _refuse_zero_at_origin(J: np.ndarray, A: np.ndarray) -> None:
+def zero_scale(J: np.ndarray) -> float:
+    """The scale against which invariant zeros (eigenvalues of the zero dynamics ``J``)
+    are judged: ``||J_b||_1`` of ``J_b = D^-1 J D``, ``D`` the diagonal power-of-two
+    balancing of :func:`scipy.linalg.matrix_balance` (exact). A computed zero is accurate
+    to about ``eps ||J_b||`` times its condition number, so this is the scale of the
+    absolute error of the zeros; it is at least their largest modulus.
+
+    Parameters
+    ----------
+    J : ndarray of shape (k, k)
+
+    Returns
+    -------
+    float
+        ``0.0`` for ``k = 0`` and for ``J = 0``, else positive.
+    """
+    if J.size == 0:
+        return 0.0
+    balanced, _ = scipy.linalg.matrix_balance(J, permute=False)
+    return float(np.linalg.norm(balanced, 1))
+
+
+def _refuse_zero_at_origin(J: np.ndarray) -> None:
     zeros = np.linalg.eigvals(J)
-    at_origin = np.abs(zeros) <= ORIGIN_RTOL * np.linalg.norm(A, 1)
+    at_origin = np.abs(zeros) <= ORIGIN_RTOL * zero_scale(J)
     if np.any(at_origin):
         raise UnsupportedPlantError(
             f"plant has an invariant zero at s = 0 (on the imaginary axis; |z| = "
@@ -523,8 +650,10 @@ def _balanced_svd_core(A, B, C, rtol: float) -> Core:
         L[order - 1] = G[order] + (J @ L[order] if order < count - 1 else 0.0)
     G1 = G[0] + J @ L[0]
     fast = W.copy()
+    magnitudes = np.einsum("nc,kcm->knm", np.abs(S.T), np.abs(Y))
     fast[: L.shape[0]] += np.einsum("nk,jkm->jnm", N, L)
-    fast = _clean(fast, rtol)
+    magnitudes[: L.shape[0]] += np.einsum("nk,jkm->jnm", np.abs(N), np.abs(L))
+    fast = _clean(fast, magnitudes, rtol)
     last = max(int(np.max(np.nonzero(np.any(fast != 0.0, axis=(1, 2)))[0], initial=0)) + 1, 1)
     fast = fast[:last]
     used = np.nonzero(np.any(fast != 0.0, axis=1))

@@ -46,7 +46,7 @@ import numpy as np
 import scipy.interpolate
 import scipy.linalg
 
-from mrff._descriptor import Core, canonical_core, check_plant, svd_core
+from mrff._descriptor import Core, canonical_core, check_plant, svd_core, zero_scale
 from mrff._propagator import Propagator
 from mrff._validate import positive_scalar, read_only, times_array
 from mrff.errors import (
@@ -80,8 +80,8 @@ def state_trajectory(
     ----------
     plant : plant
         A continuous-time plant (anything :func:`mrff.as_plant` accepts) with ``m`` inputs,
-        ``m`` outputs, ``n > m`` states, ``D = 0``, ``rank B = m``, minimal. ``x_d`` is
-        expressed in exactly this realization.
+        ``m`` outputs, ``n >= m`` states (``n = m``: ``x_d = C^-1 y_d``), ``D = 0``,
+        ``rank B = m``, minimal. ``x_d`` is expressed in exactly this realization.
     reference : Reference
         The output reference ``y_d(t)`` with ``m`` outputs, SI units.
     method : {"svd", "canonical"}
@@ -95,7 +95,10 @@ def state_trajectory(
         Relative threshold for infinite generalized eigenvalues, rank decisions and
         round-off terms of the polynomial part.
     axis_rtol : float
-        Zeros with ``|Re z| <= axis_rtol * ||A||_1`` count as on the imaginary axis.
+        Zeros with ``|Re z| <= axis_rtol * ||J_b||_1`` count as on the imaginary axis
+        (``J_b``: the diagonally balanced zero dynamics, whose eigenvalues are the zeros;
+        :func:`mrff._descriptor.zero_scale`), so the decision does not depend on the
+        units of the states or on poles far from the zeros.
 
     Returns
     -------
@@ -104,7 +107,7 @@ def state_trajectory(
     Raises
     ------
     UnsupportedPlantError
-        Non-square plants, ``n <= m``, ``D != 0``, rank-deficient ``B`` or ``C``,
+        Non-square plants, ``n < m``, ``D != 0``, rank-deficient ``B`` or ``C``,
         uncontrollable or unobservable modes, a non-invertible transfer matrix, zeros on
         or near the imaginary axis (including ``s = 0``); ``method="canonical"`` on a MIMO
         plant.
@@ -549,8 +552,8 @@ class StateTrajectory:
         self._B_factors = np.linalg.svd(B, full_matrices=False)
         zeros = np.linalg.eigvals(core.J) if core.J.size else np.zeros(0, dtype=complex)
         self.zeros = read_only(zeros[np.lexsort((zeros.imag, zeros.real))])
-        scale = max(np.linalg.norm(A, 1), 1e-300)
-        on_axis = np.abs(zeros.real) <= axis_rtol * scale
+        # judged against the balanced zero dynamics (scale-invariant, mrff._descriptor)
+        on_axis = np.abs(zeros.real) <= axis_rtol * zero_scale(core.J)
         if np.any(on_axis):
             raise UnsupportedPlantError(
                 f"plant has invariant zeros on or near the imaginary axis ({zeros[on_axis]}); "
