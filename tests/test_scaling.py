@@ -118,30 +118,18 @@ def _measure(plant, reference, T_u):
     values = np.asarray(signal.values)
     x = np.zeros(n)
     N = design.samples_per_frame
-    worst = 0.0
+    frame_states = []
     for k in range(values.shape[0]):
         x = Phi @ x + Gamma @ values[k]
         if (k + 1) % N == 0:
-            instant = signal.start + (k + 1) * T_u
-            worst = max(worst, float(np.abs(C @ x - reference(instant)[0]).max()))
+            frame_states.append(x)
+    instants = signal.start + N * T_u * np.arange(1, len(frame_states) + 1)
+    outputs = np.array(frame_states) @ C.T
+    worst = float(np.abs(outputs - reference(instants)).max())
     return output_error, worst / STROKE, design.condition_number
 
 
-# state_trajectory.py (not in this change) decides "zero on the imaginary axis" against
-# ||A||_1 of the user's realization (1e15 for this companion form): it must use the balanced
-# A (mrff._descriptor.balance) for the decision to be scale-invariant.
-_AXIS_TEST_NOT_BALANCED = pytest.mark.xfail(
-    reason="state_trajectory's imaginary-axis test uses the unbalanced ||A||", strict=True
-)
-
-
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(name, marks=_AXIS_TEST_NOT_BALANCED) if name.startswith("companion") else name
-        for name in EXAMPLES
-    ],
-)
+@pytest.mark.parametrize("name", list(EXAMPLES))
 def test_issue_10_plants_are_accepted_and_exact(name):
     plant, reference, T_u = EXAMPLES[name]
     output_error, frame_error, condition = _measure(plant, reference, T_u)
@@ -169,65 +157,66 @@ def _rescaled(plant, seed):
     return (T[:, None] * A / T[None, :], T[:, None] * B * inputs[None, :], outputs[:, None] * C / T[None, :]), T, inputs, outputs
 
 
-SCALED_PLANTS = {name: EXAMPLES[name][0] for name in EXAMPLES if not name.startswith("companion")}
+SCALED_PLANTS = {name: EXAMPLES[name][0] for name in EXAMPLES}
 
 
-@pytest.mark.parametrize("seed", range(4))
-@pytest.mark.parametrize(
-    "name",
-    [
-        pytest.param(
-            name,
-            marks=pytest.mark.xfail(
-                reason="derivative orders of the rescaled HDD model differ (balance() is "
-                "not yet equivariant, so _clean's threshold sees different coordinates)",
-                strict=False,
-            ),
-        )
-        if name == "hdd modal"
-        else name
-        for name in SCALED_PLANTS
-    ],
-)
-def test_decisions_and_x_d_do_not_depend_on_scaling(name, seed):
-    plant = SCALED_PLANTS[name]
-    scaled, T, _inputs, outputs = _rescaled(plant, seed)
+def _decisions(plant, T_u):
+    """Every structural decision mrff takes on a plant: derivative orders, the number of
+    zeros, the admissible multirate indices (controllability of each lifted pair)."""
     A, B, C = plant
-    As, Bs, Cs = scaled
     D = np.zeros((C.shape[0], B.shape[1]))
-    check_plant(A, B, C, D, rtol=1e-10)
-    check_plant(As, Bs, Cs, D, rtol=1e-10)  # both accepted
-    original, rescaled = svd_core(A, B, C, rtol=1e-10), svd_core(As, Bs, Cs, rtol=1e-10)
+    check_plant(A, B, C, D, rtol=1e-10)  # accepted (raises otherwise)
+    core = svd_core(A, B, C, rtol=1e-10)
+    indices = [choice.indices for choice in mrff.admissible_indices(plant, T_u=T_u)]
+    return core, indices
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("name", list(SCALED_PLANTS))
+def test_decisions_do_not_depend_on_scaling(name, seed):
+    plant = SCALED_PLANTS[name]
+    T_u = EXAMPLES[name][2]
+    scaled, *_ = _rescaled(plant, seed)
+    original, original_indices = _decisions(plant, T_u)
+    rescaled, rescaled_indices = _decisions(scaled, T_u)
     np.testing.assert_array_equal(original.orders, rescaled.orders)
-    assert_same_roots(np.linalg.eigvals(rescaled.J), np.linalg.eigvals(original.J), rtol=1e-6)
+    assert original.J.shape == rescaled.J.shape  # the same number of zeros
+    # the admissible set is a controllability decision (scale-invariant); their ranking
+    # by cond(lifted B) is in the user's units and may legitimately differ
+    assert sorted(original_indices) == sorted(rescaled_indices)
+    if original.J.size:
+        # eigenvalues of J: both computed from balanced plants, each accurate to about
+        # eps * cond(zero) * ||J_b||; 1e-6 leaves room for cond(zero) up to ~1e7
+        assert_same_roots(np.linalg.eigvals(rescaled.J), np.linalg.eigvals(original.J), rtol=1e-6)
 
 
-_NOT_EQUIVARIANT = pytest.mark.xfail(
-    reason="balance() reaches different fixed points for rescaled chain-like plants "
-    "(unfinished: couple inputs and outputs into the Osborne sweeps)",
-    strict=False,
-)
-
-
-@_NOT_EQUIVARIANT
 @pytest.mark.parametrize("seed", range(2))
 @pytest.mark.parametrize("name", list(SCALED_PLANTS))
 def test_x_d_maps_with_the_scaling(name, seed):
+    """x_d of the rescaled plant (x' = T x, y' = diag(outputs) y, for the reference scaled
+    likewise) is T x_d, state by state."""
     plant = SCALED_PLANTS[name]
     scaled, T, _inputs, outputs = _rescaled(plant, seed)
-    # x_d of the rescaled plant is T x_d for the outputs scaled likewise
     reference = EXAMPLES[name][1]
     xd = mrff.state_trajectory(plant, reference)
     scaled_reference = mrff.Reference(
         breakpoints=reference.breakpoints,
         coefficients=np.asarray(reference.coefficients) * outputs[None, None, :],
-    ) if hasattr(mrff, "Reference") and _reference_accepts_coefficients() else None
-    if scaled_reference is None:
-        pytest.skip("Reference cannot be rebuilt from coefficients")
+    )
     xs = mrff.state_trajectory(scaled, scaled_reference)
     t = np.linspace(reference.start, reference.end, 301)
-    expected = xd(t) * T[None, :]
-    _assert_close_per_state(xs(t), expected, 1e-9)
+    # compared in the balanced coordinates of the original plant (x = D x_b), where both
+    # computations take place: the error bound there is eps * cond(J_b) (the zero
+    # dynamics, solved on every piece) times a constant for the staircase and the
+    # polynomial parts (n^2 * degree^2 ~ 1e4), relative to the largest balanced state
+    state_scale = balance(*plant).state_scale
+    actual, expected = xs(t) / T[None, :] / state_scale, xd(t) / state_scale
+    core = svd_core(*plant, rtol=1e-10)
+    conditioning = 1.0
+    if core.J.size:
+        conditioning = np.linalg.cond(scipy.linalg.matrix_balance(core.J, permute=False)[0])
+    bound = 1e4 * EPS * max(conditioning, 1.0) * np.abs(expected).max()
+    assert np.abs(actual - expected).max() <= bound, (np.abs(actual - expected).max(), bound)
 
 
 def _assert_close_per_state(actual, expected, relative):
@@ -236,12 +225,6 @@ def _assert_close_per_state(actual, expected, relative):
         scale = max(np.abs(expected[:, column]).max(), 1e-300)
         error = np.abs(actual[:, column] - expected[:, column]).max()
         assert error <= relative * scale, (column, error / scale)
-
-
-def _reference_accepts_coefficients() -> bool:
-    import inspect
-
-    return "coefficients" in inspect.signature(mrff.Reference).parameters
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -257,19 +240,19 @@ def test_uncontrollable_stays_refused_under_scaling(seed):
             mrff.admissible_indices(plant, T_u=1e-2)
 
 
-@_NOT_EQUIVARIANT
 @pytest.mark.parametrize("seed", range(3))
-def test_balancing_is_equivariant(seed):
-    plant = hdd_modal()
+@pytest.mark.parametrize("name", list(SCALED_PLANTS))
+def test_balancing_is_equivariant(name, seed):
+    plant = SCALED_PLANTS[name]
     scaled, *_ = _rescaled(plant, seed)
     first, second = balance(*plant), balance(*scaled)
-    # the balanced plants agree up to powers of two per entry
+    # the continuous optimal exponents move exactly with the rescaling; each entry of a
+    # balanced matrix carries two rounded exponents (each rounding error <= 1/2 octave),
+    # so the two balanced plants agree entry by entry to within 2 octaves
     for a, b in ((first.A, second.A), (first.B, second.B), (first.C, second.C)):
         nonzero = a != 0
         ratio = np.abs(b[nonzero] / a[nonzero])
-        # the Osborne sweeps stop within a factor 4 per state, which can add up along
-        # the chain of states: at most one power of two per state
-        assert np.all(np.abs(np.log2(ratio)) <= a.shape[0]), np.abs(np.log2(ratio)).max()
+        assert np.all(np.abs(np.log2(ratio)) <= 2.0 + 1e-6), np.abs(np.log2(ratio)).max()
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -179,7 +179,7 @@ def balance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Balancing:
     exponents = np.zeros(n + m + p)
     if row.size and np.all(np.isfinite(log)):
         start = _curtis_reid(row, column, log, n + m + p)
-        row, column, log = _with_virtual_entries(row, column, log, start, n, m, p)
+        row, column, log = _with_virtual_entries(row, column, log, start, A, B, C)
         exponents = _least_frobenius(row, column, log, start)
         exponents = np.round(exponents)
         exponents[~np.isfinite(exponents)] = 0.0
@@ -228,18 +228,54 @@ def _curtis_reid(row, column, log, size):
     return scipy.linalg.lstsq(laplacian, rhs, lapack_driver="gelsd")[0]
 
 
-def _with_virtual_entries(row, column, log, start, n, m, p):
-    """Add the entries ``y_l -> u_k`` (row: input node, column: output node) of the
-    median Curtis-Reid scaled size, which close every input-output path into a cycle."""
+def _with_virtual_entries(row, column, log, start, A, B, C):
+    """Add one entry ``y_l -> u_j`` per output (row: input node, column: output node) that
+    closes the shortest input-output path of ``y_l`` into a cycle whose entries all have
+    the size of the spectral radius ``rho`` of ``A`` once balanced: ``y_l`` first sees
+    the inputs through the Markov parameter ``C_l A^(r-1) B`` (relative degree ``r``); with
+    ``j`` its largest entry the virtual one is ``rho^(r+2) / |C_l A^(r-1) b_j|``. Then the
+    structure algorithm's steps (one power of ``A`` each) are as well conditioned as the
+    plant allows, whatever units the user chose. Computed in the Curtis-Reid scaling
+    ``start`` (only invariant quantities and argmaxes of equivariant ones)."""
+    n, m = B.shape
+    p = C.shape[0]
+    s, u, y = (np.exp2(start[k]) for k in (slice(0, n), slice(n, n + m), slice(n + m, None)))
+    A0 = A * (s[None, :] / s[:, None])
+    B0 = B * (u[None, :] / s[:, None])
+    C0 = C * (s[None, :] / y[:, None])
+    rho = float(np.abs(np.linalg.eigvals(A0)).max(initial=0.0)) if n else 0.0
+    if not rho > 0.0:
+        rho = float(np.linalg.norm(A0, 2)) or 1.0
+    inputs, outputs, logs = [], [], []
+    rows, magnitudes = C0.copy(), np.abs(C0)
+    found = np.zeros(p, dtype=bool)
+    for order in range(n):
+        markov = rows @ B0
+        # nonzero beyond the round-off of the same products over absolute values
+        significant = np.abs(markov) > 1e-12 * (magnitudes @ np.abs(B0))
+        for l in range(p):
+            if found[l]:
+                continue
+            if np.any(significant[l]):
+                j = int(np.argmax(np.abs(markov[l])))
+                found[l] = True
+                inputs.append(n + j)
+                outputs.append(n + m + l)
+                virtual = (order + 3) * np.log2(rho) - np.log2(np.abs(markov[l, j]))
+                logs.append(virtual - (start[n + m + l] - start[n + j]))
+        if found.all():
+            break
+        rows, magnitudes = rows @ A0, magnitudes @ np.abs(A0)
     typical = float(np.median(log + start[column] - start[row]))
-    pairs = {(k, k % p) for k in range(m)} | {(l % m, l) for l in range(p)}
-    inputs = np.array([n + k for k, _ in sorted(pairs)], dtype=int)
-    outputs = np.array([n + m + l for _, l in sorted(pairs)], dtype=int)
-    virtual = typical - (start[outputs] - start[inputs])
+    for l in np.nonzero(~found)[0]:  # an output that sees no input: close it anyhow
+        for j in range(m):
+            inputs.append(n + j)
+            outputs.append(n + m + l)
+            logs.append(typical - (start[n + m + l] - start[n + j]))
     return (
-        np.concatenate([row, inputs]),
-        np.concatenate([column, outputs]),
-        np.concatenate([log, virtual]),
+        np.concatenate([row, np.array(inputs, dtype=int)]),
+        np.concatenate([column, np.array(outputs, dtype=int)]),
+        np.concatenate([log, np.array(logs, dtype=float)]),
     )
 
 
