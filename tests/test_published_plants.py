@@ -34,20 +34,10 @@ FRAME_RTOL = 1e-10
 #: above this condition number of the lifted B, mrff must warn (mrff.multirate)
 ILL_CONDITIONED = 1e10
 
-#: what current main does wrong with these plants (exact type and message start)
-KNOWN_FAILURES = {
-    "NN12": (
-        np.linalg.LinAlgError,
-        "state_trajectory raises numpy LinAlgError 'Array must not contain infs or NaNs' "
-        "(singular decoupling matrix: the staircase divides by an unchecked pivot)",
-    ),
-    "HDD": (
-        UnsupportedPlantError,
-        "state_trajectory refuses the published modal realization: 'plant has an "
-        "unobservable mode at s = -2019.93-97339.2j, ...' (absolute rank threshold on a "
-        "realization whose entries span 1e-7 ... 1e10; minreal keeps all 14 states)",
-    ),
-}
+#: what current main does wrong with these plants (exact type and message start); empty
+#: since the equivariant balancing and the joint-compression staircase (NN12: singular
+#: decoupling matrix; HDD: published modal realization, entries 1e-7 ... 1e10)
+KNOWN_FAILURES: dict[str, tuple[type, str]] = {}
 
 
 def _with_known_failures(names):
