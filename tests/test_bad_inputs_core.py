@@ -25,6 +25,7 @@ B2 = np.array([[0.0], [1.0]])
 C2 = np.array([[1.0, 0.0]])
 PLANT = (A2, B2, C2)
 MIMO = (np.diag([-1.0, -2.0, -3.0]), np.eye(3)[:, :2], np.eye(3)[:2])
+INTEGRATORS = (np.zeros((2, 2)), 1e10 * np.eye(2), np.eye(2))
 
 CASES = [
     (as_plant, (PLANT,), {"name": 5}, MRFFTypeError, "name must be a string"),
@@ -46,6 +47,10 @@ CASES = [
     (mrff.admissible_indices, (PLANT,), {"T_u": 1e300}, ParameterError, "far outside"),
     (mrff.MultirateFeedforward, (PLANT,), {"T_u": 1e300}, ParameterError, "far outside"),
     (mrff.admissible_indices, (PLANT,), {"T_u": 1e-300}, UnsupportedPlantError, "far below"),
+    # integrators (A = 0) pass the time-scale test at any period, but B T overflows
+    (mrff.zoh, (INTEGRATORS, 1e300), {}, NonFiniteError, "overflows"),
+    (mrff.admissible_indices, (INTEGRATORS,), {"T_u": 1e300}, NonFiniteError, "overflows"),
+    (mrff.MultirateFeedforward, (INTEGRATORS,), {"T_u": 1e300}, NonFiniteError, "overflows"),
     (
         mrff.state_trajectory,
         ((A2, B2, C2, [[1.0]]), mrff.point_to_point(1.0, 1.0)),

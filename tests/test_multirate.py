@@ -312,6 +312,44 @@ class ChainTrajectory:
         return np.column_stack(columns) @ self._T.T
 
 
+def lifted_round_off_bound(ff, frame_states, values):
+    """A bound on the state error at the frame instants that round-off alone can cause.
+
+    Each frame solves ``B_l u_i = x[i+1] - A_l x[i]`` by a backward-stable (equilibrated
+    LU) solve and is simulated through a ZOH pair accurate to round-off, so frame ``i``
+    adds a state error of at most ``gamma eps (||B_l|| ||u_i|| + ||A_l|| ||x_i|| +
+    ||x_{i+1}||)`` with ``gamma = 10 (n + N m)`` (the dimension of the solve and the
+    discretization, with a factor 10 for the LU growth and the matrix exponentials). The
+    error of frame ``i`` is carried to the later frames by ``A_l``: the total is at most
+    ``sum_k ||A_l^k||`` times the largest local error. ``cond(B_l)`` enters through
+    ``||u_i||`` (an ill-conditioned B_l needs large inputs for the same motion).
+
+    Parameters
+    ----------
+    ff : MultirateFeedforward
+    frame_states : ndarray of shape (F + 1, n)
+        The exact x_d at the frame instants, in ff's coordinates.
+    values : ndarray of shape (F N, m)
+        The held inputs.
+    """
+    n = ff.A.shape[0]
+    N, m = ff.samples_per_frame, values.shape[1]
+    frames = frame_states.shape[0] - 1
+    inputs = values[: frames * N].reshape(frames, N * m)
+    norms = np.linalg.norm(frame_states, axis=1)
+    local = (
+        np.linalg.norm(ff.B, 2) * np.linalg.norm(inputs, axis=1)
+        + np.linalg.norm(ff.A, 2) * norms[:-1]
+        + norms[1:]
+    )
+    gamma = 10.0 * (n + N * m)
+    carried, power = 0.0, np.eye(n)
+    for _ in range(frames):
+        carried += np.linalg.norm(power, 2)
+        power = power @ ff.A
+    return gamma * np.finfo(float).eps * float(local.max(initial=0.0)) * carried
+
+
 @settings(max_examples=15, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -319,6 +357,9 @@ class ChainTrajectory:
     T_u=st.floats(1e-4, 5e-4),
 )
 def test_random_minimum_phase_plants_track_perfectly(seed, lengths, T_u):
+    """The claim of eq. (44): at every frame instant the output equals the reference up to
+    the round-off bound of the lifted solve (:func:`lifted_round_off_bound`), or the design
+    has warned that its lifted B is ill-conditioned."""
     assume(sum(lengths) > len(lengths))  # n > m: the plant has dynamics to invert
     rng = np.random.default_rng(seed)
     A, B, C, _, M = chain_plant(rng, lengths)
@@ -337,18 +378,33 @@ def test_random_minimum_phase_plants_track_perfectly(seed, lengths, T_u):
     stroke = rng.uniform(0.5, 2.0, m) * 1e-4
     order = max(7, 2 * max(lengths) + 3)
     reference = point_to_point(stroke, 0.02, order=order)
-    ff = MultirateFeedforward(designed, T_u=T_u)
-    assume(ff.condition_number <= 1e6)
     exact = ChainTrajectory(designed, reference, lengths, M, T)
-    result = simulate((A, B, C), ff.input(exact, duration=0.03))
-    # round-off of one output comes from the whole state: scale by the largest stroke
-    relative = tracking_errors(result, reference).relative(stroke.max())
-    # round-off is relative to the size of the motion: some choices (e.g. one input
-    # unused) swing far beyond the stroke between frames
-    excursion = max(1.0, float(relative.sample.max()))
-    assert np.all(relative.frame <= 1e-12 * excursion), (ff.indices, ff.condition_number, relative)
-    # with the state-trajectory module: x_d itself is met at every frame instant
-    assert_meets_state_trajectory(ff, state_trajectory(designed, reference), (A, B, C), T_inv)
+    duration = 0.03
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", IllConditionedWarning)
+        ff = MultirateFeedforward(designed, T_u=T_u)
+        signal = ff.input(exact, duration=duration)  # may warn of cancelling inputs
+    if any(issubclass(w.category, IllConditionedWarning) for w in caught):
+        return  # mrff said it cannot promise round-off here: no exactness claimed
+    result = simulate((A, B, C), signal, intersample=1)
+    instants = frame_instants(ff, exact, duration)
+    x_frames = exact(instants)  # designed coordinates
+    bound = lifted_round_off_bound(ff, x_frames, np.asarray(signal.values))
+    output_bound = np.linalg.norm(np.asarray(designed.C), 2) * bound
+    frame_error = np.abs(result.frame_states @ C.T - reference(instants)).max()
+    assert frame_error <= output_bound, (ff.indices, ff.condition_number, frame_error, output_bound)
+    # with the state-trajectory module: x_d itself is met at every frame instant, to the
+    # same bound plus the error of x_d (C x_d - y_d, that module's own round-off)
+    xd = state_trajectory(designed, reference)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", IllConditionedWarning)  # decided above, same design
+        signal = ff.input(xd, duration=duration)
+    result = simulate((A, B, C), signal, intersample=1)
+    x_frames = xd(instants)
+    bound = lifted_round_off_bound(ff, x_frames, np.asarray(signal.values))
+    own = np.abs(x_frames @ np.asarray(designed.C).T - reference(instants)).max()
+    frame_error = np.abs(result.frame_states @ C.T - reference(instants)).max()
+    assert frame_error <= np.linalg.norm(np.asarray(designed.C), 2) * bound + own
 
 
 def frame_instants(ff, xd, duration):

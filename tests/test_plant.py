@@ -263,3 +263,16 @@ class TestInvariantZeros:
         B = np.array([[1.0, 1.0], [1.0, 1.0]])
         with pytest.raises(UnsupportedPlantError, match="normal rank"):
             mrff.invariant_zeros((np.diag([-1.0, -2.0]), B, np.eye(2)))
+
+
+@pytest.mark.parametrize(
+    "A, B, T",
+    [
+        (np.zeros((1, 1)), np.array([[1e10]]), 1e300),  # B T overflows
+        (np.array([[1e10]]), np.array([[1.0]]), 1e300),  # A T overflows
+        (np.array([[50.0]]), np.array([[1.0]]), 20.0),  # e^(1000) overflows in expm
+    ],
+)
+def test_zoh_matrices_refuses_non_finite_results(A, B, T):
+    with pytest.raises(NonFiniteError, match="overflows"):
+        zoh_matrices(A, B, T)

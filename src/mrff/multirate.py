@@ -40,6 +40,7 @@ from mrff.errors import (
     IllConditionedWarning,
     InadmissibleIndicesError,
     MRFFTypeError,
+    NonFiniteError,
     ParameterError,
     RealizationMismatchError,
     UnsupportedPlantError,
@@ -173,12 +174,26 @@ class _Lifter:
         return self._columns[key]
 
     def lifted_B(self, indices: tuple[int, ...], lengths: list[int]) -> np.ndarray:
+        """The lifted ``B`` of eq. (47) for these indices.
+
+        Raises
+        ------
+        NonFiniteError
+            If it overflows (``T_u`` far too long for an unstable plant or a large ``B``).
+        """
         blocks = [
             self.columns(l, sigma, d)
             for l, (sigma, d) in enumerate(zip(indices, lengths, strict=True))
             if sigma
         ]
-        return np.hstack(blocks)
+        lifted = np.hstack(blocks)
+        if not np.all(np.isfinite(lifted)):
+            raise NonFiniteError(
+                f"the lifted B for indices {indices} overflows at T_u = {self.T_u:g} s (the "
+                "held inputs' effect over a frame exceeds the float range); choose a "
+                "shorter T_u"
+            )
+        return lifted
 
 
 def _krylov(A: np.ndarray, B: np.ndarray) -> list[np.ndarray]:

@@ -252,15 +252,34 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np
     Returns ``(Phi, Gamma)`` with ``Phi = expm(A T)`` and ``Gamma = int_0^T expm(A s) ds B``,
     both read off one matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``
     (Van Loan), so no inverse of ``A`` is needed and singular ``A`` (integrators) is fine.
+
+    Raises
+    ------
+    NonFiniteError
+        If ``A T``, ``B T`` or the result is not finite (the period is too long for the
+        float range: an unstable plant's growth or ``B T`` overflows).
     """
     n, m = B.shape
     # expm balances internally (scaling and squaring): exact up to round-off for any T
     # within MAX_PERIOD_NORM of the plant's time scales (check_period)
     augmented = np.zeros((n + m, n + m))
-    augmented[:n, :n] = A * T
-    augmented[:n, n:] = B * T
-    exponential = scipy.linalg.expm(augmented)
+    with np.errstate(over="ignore", invalid="ignore"):
+        augmented[:n, :n] = A * T
+        augmented[:n, n:] = B * T
+    if not np.all(np.isfinite(augmented)):
+        raise NonFiniteError(_overflow_message(T))
+    with np.errstate(over="ignore", invalid="ignore"):
+        exponential = scipy.linalg.expm(augmented)
+    if not np.all(np.isfinite(exponential)):
+        raise NonFiniteError(_overflow_message(T))
     return exponential[:n, :n], exponential[:n, n:]
+
+
+def _overflow_message(T: float) -> str:
+    return (
+        f"the ZOH discretization over T = {T:g} s overflows (B T or the growth of an "
+        "unstable plant over one period exceeds the float range); choose a shorter period"
+    )
 
 
 def check_period(A_balanced: np.ndarray, T: float, name: str) -> None:
