@@ -10,9 +10,14 @@ Scale-invariant decisions
 Every structural decision (ranks of ``B`` and ``C``, controllability, observability, the
 staircase of the inverse, zeros at ``s = 0``) is taken on the *balanced* plant of
 :func:`balance`: an exact diagonal state similarity and input/output scaling by powers of
-two, so that the answer is the same for a plant and for any rescaling of its states,
-inputs and outputs (physical units, a track pitch, a modal normalization). The results are
-mapped back into the user's realization exactly (a power of two times a float is exact).
+two, chosen as the unique minimizer of a convex function (the Frobenius norm of the scaled
+``[[A, B], [C, 0]]`` plus equivariant terms), so that the balanced plant is the same, up to
+the rounding to powers of two, for a plant and for any rescaling of its states, inputs and
+outputs (physical units, a track pitch, a modal normalization). The results are mapped
+back into the user's realization exactly (a power of two times a float is exact).
+Round-off entries are recognized entrywise against the same sums taken over absolute
+values (:func:`_clean`), never against the largest entry of a block, so that states of
+very different sizes do not hide each other.
 
 Tolerances (the one place they are defined)
 -------------------------------------------
