@@ -270,9 +270,13 @@ class TestInvariantZeros:
     [
         (np.zeros((1, 1)), np.array([[1e10]]), 1e300),  # B T overflows
         (np.array([[1e10]]), np.array([[1.0]]), 1e300),  # A T overflows
-        (np.array([[50.0]]), np.array([[1.0]]), 20.0),  # e^(1000) overflows in expm
     ],
 )
-def test_zoh_matrices_refuses_non_finite_results(A, B, T):
+def test_zoh_matrices_refuses_periods_beyond_the_float_range(A, B, T):
     with pytest.raises(NonFiniteError, match="overflows"):
         zoh_matrices(A, B, T)
+
+
+def test_zoh_refuses_a_discretization_that_overflows():
+    with pytest.raises(NonFiniteError, match="overflows"):
+        mrff.zoh((np.array([[50.0]]), [[1.0]], [[1.0]]), 20.0)  # e^1000

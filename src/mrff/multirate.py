@@ -159,7 +159,14 @@ class _Lifter:
 
     def zoh(self, d: int) -> tuple[np.ndarray, np.ndarray]:
         if d not in self._zoh:
-            self._zoh[d] = zoh_matrices(self.A, self.B, d * self.T_u)
+            Phi, Gamma = zoh_matrices(self.A, self.B, d * self.T_u)
+            if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
+                raise NonFiniteError(
+                    f"the ZOH discretization over {d} T_u = {d * self.T_u:g} s overflows (the "
+                    "plant grows beyond the float range within one sub-interval); choose a "
+                    "shorter T_u"
+                )
+            self._zoh[d] = Phi, Gamma
         return self._zoh[d]
 
     def columns(self, l: int, sigma: int, d: int) -> np.ndarray:

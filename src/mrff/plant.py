@@ -253,11 +253,15 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np
     both read off one matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``
     (Van Loan), so no inverse of ``A`` is needed and singular ``A`` (integrators) is fine.
 
+    A result that overflows (an unstable plant growing beyond the float range within
+    ``T``) is returned as it is (``inf``), for the caller to refuse in its own words
+    (:func:`zoh`, :func:`mrff.simulate`, :class:`mrff.MultirateFeedforward` do).
+
     Raises
     ------
     NonFiniteError
-        If ``A T``, ``B T`` or the result is not finite (the period is too long for the
-        float range: an unstable plant's growth or ``B T`` overflows).
+        If ``A T`` or ``B T`` is not finite (the period is too long for the float range),
+        where the matrix exponential would fail with a ``LinAlgError``.
     """
     n, m = B.shape
     # expm balances internally (scaling and squaring): exact up to round-off for any T
@@ -268,10 +272,7 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np
         augmented[:n, n:] = B * T
     if not np.all(np.isfinite(augmented)):
         raise NonFiniteError(_overflow_message(T))
-    with np.errstate(over="ignore", invalid="ignore"):
-        exponential = scipy.linalg.expm(augmented)
-    if not np.all(np.isfinite(exponential)):
-        raise NonFiniteError(_overflow_message(T))
+    exponential = scipy.linalg.expm(augmented)
     return exponential[:n, :n], exponential[:n, n:]
 
 
