@@ -70,6 +70,10 @@ CONTROLLABILITY_RTOL = 1e-10
 ORIGIN_RTOL = 1e-8
 #: Largest base-2 exponent of a balancing factor (``2^±400`` keeps products exact).
 _EXPONENT_LIMIT = 400
+#: Entries more than this many octaves below the largest are left out of the starting point.
+_START_RANGE = 200.0
+#: The starting point's exponents are clipped to ``+-_START_LIMIT`` (scaled entries stay finite).
+_START_LIMIT = 300.0
 #: Weight ``mu`` of the pull towards the Curtis-Reid scaling in :func:`balance` (per
 #: octave squared, against the natural log of the Frobenius norm squared): it only
 #: decides directions the norm does not (states that no input reaches or no output sees).
@@ -121,9 +125,12 @@ class Balancing:
         return D * self.input_scale[None, :] / self.output_scale[:, None]
 
 
-def _scaled(A, B, C, state, inputs, outputs):
-    """The matrices scaled by the exponents (exact: powers of two)."""
-    s, u, y = (np.ldexp(1.0, e.astype(int)) for e in (state, inputs, outputs))
+def _scaled(A, B, C, state, inputs, outputs, *, exact=True):
+    """The matrices scaled by the exponents (exact for integer exponents: powers of two)."""
+    if exact:
+        s, u, y = (np.ldexp(1.0, e.astype(int)) for e in (state, inputs, outputs))
+    else:
+        s, u, y = (np.exp2(e) for e in (state, inputs, outputs))
     return (
         A * (s[None, :] / s[:, None]),
         B * (u[None, :] / s[:, None]),
@@ -183,7 +190,15 @@ def balance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Balancing:
     row, column, log = _entry_graph(A, B, C)
     exponents = np.zeros(n + m + p)
     if row.size and np.all(np.isfinite(log)):
-        start = _curtis_reid(row, column, log, n + m + p)
+        # the starting point ignores entries below 2^-200 of the largest one (1e-60:
+        # residue such as a denormal or a 1e-118 offset, which the least squares would
+        # otherwise weigh like any other entry); the Frobenius norm ignores them anyway
+        kept = log >= log.max() - _START_RANGE
+        start = np.clip(
+            _curtis_reid(row[kept], column[kept], log[kept], n + m + p),
+            -_START_LIMIT,
+            _START_LIMIT,
+        )
         row, column, log = _with_virtual_entries(row, column, log, start, A, B, C)
         exponents = _least_frobenius(row, column, log, start)
         exponents = np.round(exponents)
@@ -244,10 +259,7 @@ def _with_virtual_entries(row, column, log, start, A, B, C):
     ``start`` (only invariant quantities and argmaxes of equivariant ones)."""
     n, m = B.shape
     p = C.shape[0]
-    s, u, y = (np.exp2(start[k]) for k in (slice(0, n), slice(n, n + m), slice(n + m, None)))
-    A0 = A * (s[None, :] / s[:, None])
-    B0 = B * (u[None, :] / s[:, None])
-    C0 = C * (s[None, :] / y[:, None])
+    A0, B0, C0 = _scaled(A, B, C, start[:n], start[n : n + m], start[n + m :], exact=False)
     rho = float(np.abs(np.linalg.eigvals(A0)).max(initial=0.0)) if n else 0.0
     if not rho > 0.0:
         rho = float(np.linalg.norm(A0, 2)) or 1.0
