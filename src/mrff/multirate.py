@@ -39,6 +39,7 @@ from mrff.errors import (
     IllConditionedWarning,
     InadmissibleIndicesError,
     MRFFTypeError,
+    NonFiniteError,
     ParameterError,
     RealizationMismatchError,
     UnsupportedPlantError,
@@ -158,7 +159,14 @@ class _Lifter:
 
     def zoh(self, d: int) -> tuple[np.ndarray, np.ndarray]:
         if d not in self._zoh:
-            self._zoh[d] = zoh_matrices(self.A, self.B, d * self.T_u)
+            Phi, Gamma = zoh_matrices(self.A, self.B, d * self.T_u)
+            if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
+                raise NonFiniteError(
+                    f"the ZOH discretization over {d} T_u = {d * self.T_u:g} s overflows (the "
+                    "plant grows beyond the float range within one sub-interval); choose a "
+                    "shorter T_u"
+                )
+            self._zoh[d] = Phi, Gamma
         return self._zoh[d]
 
     def columns(self, l: int, sigma: int, d: int) -> np.ndarray:
@@ -173,12 +181,26 @@ class _Lifter:
         return self._columns[key]
 
     def lifted_B(self, indices: tuple[int, ...], lengths: list[int]) -> np.ndarray:
+        """The lifted ``B`` of eq. (47) for these indices.
+
+        Raises
+        ------
+        NonFiniteError
+            If it overflows (``T_u`` far too long for an unstable plant or a large ``B``).
+        """
         blocks = [
             self.columns(l, sigma, d)
             for l, (sigma, d) in enumerate(zip(indices, lengths, strict=True))
             if sigma
         ]
-        return np.hstack(blocks)
+        lifted = np.hstack(blocks)
+        if not np.all(np.isfinite(lifted)):
+            raise NonFiniteError(
+                f"the lifted B for indices {indices} overflows at T_u = {self.T_u:g} s (the "
+                "held inputs' effect over a frame exceeds the float range); choose a "
+                "shorter T_u"
+            )
+        return lifted
 
 
 def _krylov(A: np.ndarray, B: np.ndarray) -> list[np.ndarray]:
@@ -186,7 +208,7 @@ def _krylov(A: np.ndarray, B: np.ndarray) -> list[np.ndarray]:
     ``V_l[:, :k]`` spans ``{b_l, A b_l, ..., A^(k-1) b_l}`` for every ``k`` up to the
     dimension where the sequence becomes dependent (fewer than ``n`` columns then).
 
-    Call it with the balanced pair (:func:`mrff._descriptor.balance`: a diagonal
+    Call it with the balanced pair (:func:`mrff.numerics.staircase.balance`: a diagonal
     similarity, which changes neither independence nor the spans' dimensions, and removes
     the effect of the states' physical units). Raw powers ``A^k b_l`` are useless
     numerically (they all turn towards the fastest mode), so the basis is built by Arnoldi
@@ -423,8 +445,8 @@ def _time_scale_hint(A: np.ndarray, T_u: float) -> str:
 
 def _check_controllable(balanced: Balancing) -> None:
     """Controllability of the balanced pair by the orthogonal staircase
-    (:func:`mrff._descriptor.uncontrollable_modes`), with thresholds relative to the
-    balanced norms (:data:`mrff._descriptor.CONTROLLABILITY_RTOL`): one test in
+    (:func:`mrff.numerics.staircase.uncontrollable_modes`), with thresholds relative to the
+    balanced norms (:data:`mrff.numerics.staircase.CONTROLLABILITY_RTOL`): one test in
     ``O(n^3)``, independent of the states' units. How close to uncontrollable the plant
     is, is then judged by the lifted B's condition number."""
     hidden = uncontrollable_modes(balanced.A, balanced.B, rtol=CONTROLLABILITY_RTOL)

@@ -41,7 +41,7 @@ __all__ = [
 
 _SIGNAL_KINDS = {"u": "inputs", "y": "outputs", "x": "states"}
 
-#: Largest ``T ||A||_1`` (``A`` balanced, :func:`mrff._descriptor.balance`) a ZOH
+#: Largest ``T ||A||_1`` (``A`` balanced, :func:`mrff.numerics.staircase.balance`) a ZOH
 #: discretization accepts. Beyond it the period is far outside the plant's time scales:
 #: ``expm`` needs more than ~27 squarings, a stable plant's ``expm(A T)`` is zero to
 #: round-off, an unstable one's overflows, and integrators give ``Gamma ~ T^n``.
@@ -252,15 +252,35 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np
     Returns ``(Phi, Gamma)`` with ``Phi = expm(A T)`` and ``Gamma = int_0^T expm(A s) ds B``,
     both read off one matrix exponential of the augmented matrix ``[[A, B], [0, 0]] T``
     (Van Loan), so no inverse of ``A`` is needed and singular ``A`` (integrators) is fine.
+
+    A result that overflows (an unstable plant growing beyond the float range within
+    ``T``) is returned as it is (``inf``), for the caller to refuse in its own words
+    (:func:`zoh`, :func:`mrff.simulate`, :class:`mrff.MultirateFeedforward` do).
+
+    Raises
+    ------
+    NonFiniteError
+        If ``A T`` or ``B T`` is not finite (the period is too long for the float range),
+        where the matrix exponential would fail with a ``LinAlgError``.
     """
     n, m = B.shape
     # expm balances internally (scaling and squaring): exact up to round-off for any T
     # within MAX_PERIOD_NORM of the plant's time scales (check_period)
     augmented = np.zeros((n + m, n + m))
-    augmented[:n, :n] = A * T
-    augmented[:n, n:] = B * T
+    with np.errstate(over="ignore", invalid="ignore"):
+        augmented[:n, :n] = A * T
+        augmented[:n, n:] = B * T
+    if not np.all(np.isfinite(augmented)):
+        raise NonFiniteError(_overflow_message(T))
     exponential = scipy.linalg.expm(augmented)
     return exponential[:n, :n], exponential[:n, n:]
+
+
+def _overflow_message(T: float) -> str:
+    return (
+        f"the ZOH discretization over T = {T:g} s overflows (B T or the growth of an "
+        "unstable plant over one period exceeds the float range); choose a shorter period"
+    )
 
 
 def check_period(A_balanced: np.ndarray, T: float, name: str) -> None:
@@ -269,7 +289,7 @@ def check_period(A_balanced: np.ndarray, T: float, name: str) -> None:
     Parameters
     ----------
     A_balanced : ndarray of shape (n, n)
-        The balanced ``A`` (:func:`mrff._descriptor.balance`), so the test does not depend
+        The balanced ``A`` (:func:`mrff.numerics.staircase.balance`), so the test does not depend
         on the states' units.
     T : float
         The period in s.
@@ -440,7 +460,7 @@ def _square_zeros(A, B, C, D, rtol: float) -> np.ndarray:
 
     Strictly proper plants (``D = 0``, ``m <= n``) first have the infinite eigenvalues of
     the pencil deflated exactly by the orthogonal staircase of
-    :func:`mrff._descriptor.svd_core`; the zeros are then the eigenvalues of the zero
+    :func:`mrff.numerics.staircase.svd_core`; the zeros are then the eigenvalues of the zero
     dynamics ``J``. QZ on the whole pencil finds an infinite eigenvalue of index ``k`` only
     to ``eps^(1/k)``, which turns relative degree 3 or more into spurious huge finite
     zeros. Other plants go to QZ on the Rosenbrock pencil directly.
@@ -508,7 +528,7 @@ def invariant_zeros(plant, *, rtol: float = 1e-9) -> np.ndarray:
     Notes
     -----
     The decisions are taken on the plant balanced by powers of two
-    (:func:`mrff._descriptor.balance`), whose zeros are the same.
+    (:func:`mrff.numerics.staircase.balance`), whose zeros are the same.
     """
     A, B, C, D = plant_matrices(plant)
     rtol = relative_tolerance(rtol, "rtol")
