@@ -9,7 +9,7 @@ import control
 import numpy as np
 import pytest
 import sympy
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mrff import invariant_zeros
@@ -287,6 +287,24 @@ _lengths = st.floats(-0.08, 0.08)
     mass=st.floats(1.0, 20.0),
     principal=st.tuples(st.floats(0.05, 0.1), st.floats(0.05, 0.1), st.floats(0.05, 0.1)),
     angle=st.floats(0.0, np.pi),
+)
+# a centre of gravity a denormal away from the origin (1.4e-45 m): once refused as singular,
+# because the balancing weighed that entry like any other
+@example(
+    cog=(0.0, 0.0625, 1.401298464324817e-45),
+    forces=[0.0] * 9,
+    sensors=[0.0, 0.0, 0.0, 0.0625, 0.0, 0.0, 0.0, 0.0, 0.0],
+    mass=1.0,
+    principal=(0.0625, 0.0625, 0.0625),
+    angle=0.0,
+)
+@example(
+    cog=(0.0, 0.0625, 1.401298464324817e-45),
+    forces=[0.0] * 9,
+    sensors=[0.0] * 9,
+    mass=2.0,
+    principal=(0.0625, 0.0625, 0.0625),
+    angle=0.0,
 )
 def test_random_stages_match_lagrangian_and_have_no_zeros(
     cog, forces, sensors, mass, principal, angle

@@ -1,4 +1,4 @@
-"""Scale-invariant decisions and the plants of issue 10 (mrff._descriptor balancing).
+"""Scale-invariant decisions and the plants of issue 10 (mrff.numerics.staircase balancing).
 
 Run ``PYTHONPATH=src:tests python tests/test_scaling.py`` to print the measured numbers of
 each example plant (C x_d - y_d and the frame error of an independent simulation, both

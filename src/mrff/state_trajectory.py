@@ -552,7 +552,7 @@ class StateTrajectory:
         self._B_factors = np.linalg.svd(B, full_matrices=False)
         zeros = np.linalg.eigvals(core.J) if core.J.size else np.zeros(0, dtype=complex)
         self.zeros = read_only(zeros[np.lexsort((zeros.imag, zeros.real))])
-        # judged against the balanced zero dynamics (scale-invariant, mrff._descriptor)
+        # judged against the balanced zero dynamics (scale-invariant, mrff.numerics.staircase)
         on_axis = np.abs(zeros.real) <= axis_rtol * zero_scale(core.J)
         if np.any(on_axis):
             raise UnsupportedPlantError(

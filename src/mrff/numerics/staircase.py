@@ -70,8 +70,11 @@ CONTROLLABILITY_RTOL = 1e-10
 ORIGIN_RTOL = 1e-8
 #: Largest base-2 exponent of a balancing factor (``2^±400`` keeps products exact).
 _EXPONENT_LIMIT = 400
-#: Entries more than this many octaves below the largest are left out of the starting point.
-_START_RANGE = 200.0
+#: Entries more than this many octaves below the largest are left out of the starting point
+#: (2^-120 ~ 1e-36: beyond any span of a real model, even after a 1e-8...1e8 rescaling of
+#: a model spanning 1e24; a denormal such as 1.4e-45 m is round-off, and weighing it like any
+#: other entry once pulled the scaling far enough to make a rank test fail).
+_START_RANGE = 120.0
 #: The starting point's exponents are clipped to ``+-_START_LIMIT`` (scaled entries stay finite).
 _START_LIMIT = 300.0
 #: Weight ``mu`` of the pull towards the Curtis-Reid scaling in :func:`balance` (per
@@ -190,7 +193,7 @@ def balance(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> Balancing:
     row, column, log = _entry_graph(A, B, C)
     exponents = np.zeros(n + m + p)
     if row.size and np.all(np.isfinite(log)):
-        # the starting point ignores entries below 2^-200 of the largest one (1e-60:
+        # the starting point ignores entries below 2^-120 of the largest one (1e-36:
         # residue such as a denormal or a 1e-118 offset, which the least squares would
         # otherwise weigh like any other entry); the Frobenius norm ignores them anyway
         kept = log >= log.max() - _START_RANGE
