@@ -71,9 +71,10 @@ ORIGIN_RTOL = 1e-8
 #: Largest base-2 exponent of a balancing factor (``2^±400`` keeps products exact).
 _EXPONENT_LIMIT = 400
 #: Entries more than this many octaves below the largest are left out of the starting point
-#: (2^-120 ~ 1e-36: beyond any span of a real model, even after a 1e-8...1e8 rescaling of
-#: a model spanning 1e24; a denormal such as 1.4e-45 m is round-off, and weighing it like any
-#: other entry once pulled the scaling far enough to make a rank test fail).
+#: (2^-120 ~ 7e-37: well beyond the span of real models, e.g. ~1e24 for the HDD benchmark in
+#: track units; a denormal such as a 1.4e-45 m offset is round-off, and weighing it like any
+#: other entry once pulled the scaling far enough to make a rank test fail). Only the start
+#: leaves them out; the least-Frobenius step sees every entry.
 _START_RANGE = 120.0
 #: The starting point's exponents are clipped to ``+-_START_LIMIT`` (scaled entries stay finite).
 _START_LIMIT = 300.0
