@@ -58,3 +58,19 @@ def test_readme_unstable_zero_example_preactuates():
     stage, xd = namespace["stage"], namespace["xd"]
     assert np.any(np.real(stage.zeros) > 0)
     np.testing.assert_allclose(xd.preactuation, 0.156, rtol=0.01)  # the README's figure
+
+
+def test_readme_validated_on_table_lists_every_published_plant_within_the_bounds():
+    """The README's "Validated on" rows: one per catalogue plant, errors within the claims
+    that tests/test_published_plants.py checks (the figures come from
+    ``python -m benchmarks.published_plants``)."""
+    from mrff.models import PUBLISHED_PLANTS
+
+    text = (ROOT / "README.md").read_text()
+    table = text.split("<!-- validated-on table", 1)[1].split("\n\n", 1)[0]
+    rows = [line.strip("|").split("|") for line in table.splitlines()[3:] if line.startswith("|")]
+    assert sorted(row[0].strip() for row in rows) == sorted(PUBLISHED_PLANTS)
+    for row in rows:
+        condition, trajectory, frame = (float(cell) for cell in row[-3:])
+        assert trajectory <= 1e-12
+        assert frame <= 1e-10 or condition > 1e10
