@@ -12,6 +12,7 @@ from mrff.plant import invariant_zeros
 from mrff.plant import zoh
 from mrff.reference import Reference
 from mrff.reference import point_to_point
+from mrff.profiles import motion_profile
 from mrff.signal import FeedforwardSignal
 from mrff.multirate import IndexChoice
 from mrff.multirate import MultirateFeedforward
