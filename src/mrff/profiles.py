@@ -49,7 +49,8 @@ _UNITS = ("m/s", "m/s^2", "m/s^3", "m/s^4")
 # a duration below this fraction of its pulse is rounding noise of a limit reached exactly
 # (or changes the peaks by less than it): it is set to zero
 _NEGLIGIBLE = 2.0**-30
-_EPS = float(np.finfo(float).eps)
+# a derivative within this many eps of its peak's size at a phase switch is rounding of a zero
+_RESIDUAL = 1024.0 * float(np.finfo(float).eps)
 
 
 # ---- phase durations ------------------------------------------------------------------
@@ -172,15 +173,18 @@ def _axis_reference(
     distance: float, durations: np.ndarray, level: float, breakpoints: np.ndarray
 ) -> Reference:
     """One axis: forward pieces from their initial conditions (power coefficients in
-    ``t - t_k``, the top one ``sign level / n!``), then the point reflection
+    ``t - t_k``, the top one ``sign level / n!``), the conditions propagated over the
+    nominal phase durations (the float break points round them by a spacing, which, if
+    integrated, would leave e.g. a residual jerk after a jerk pulse), then the point reflection
     ``y(T - t) = distance - y(t)`` of the accelerating pulse, in normalized coefficients."""
     order = durations.size - 1
-    signs, _, mirrored = _phase_list(durations)
+    signs, nominal, mirrored = _phase_list(durations)
     widths = np.diff(breakpoints)
+    peaks = _peaks(durations, abs(distance))[:-1]  # M_1 .. M_(n-1)
     factorial = np.array([math.factorial(r) for r in range(order + 1)], dtype=float)
     state = np.zeros(order)  # y, y', ..., y^(n-1) at the start of a piece
     lowest_first, ends = [], []
-    for sign, width in zip(signs, widths[: len(signs)], strict=True):
+    for sign, width in zip(signs, nominal[: len(signs)], strict=True):
         c = np.append(state / factorial[:order], sign * level / factorial[order])
         lowest_first.append(c)
         state = np.array(
@@ -192,6 +196,9 @@ def _axis_reference(
                 for r in range(order)
             ]
         )
+        # a derivative that is zero by the structure (after its pulse, or in a hold of a
+        # lower one) is rounded to exactly zero: its residual would grow over a long cruise
+        state[1:][np.abs(state[1:]) <= _RESIDUAL * peaks] = 0.0
         ends.append(state)
     flip = (-1.0) ** (np.arange(order + 1) + 1)  # y'(t) = distance - y(T - t): (-1)^(r+1) y^(r)
     for piece in range(mirrored - 1, -1, -1):
