@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mrff
+from mrff.cli import main
 from mrff.errors import (
     DimensionError,
     MRFFTypeError,
@@ -407,3 +410,64 @@ def test_bad_inputs_are_refused_with_the_parameter_named(arguments, error, words
     distance = arguments.pop("distance")
     with pytest.raises(error, match=words):
         mrff.motion_profile(distance, **arguments)
+
+
+# ---- [reference] limits in the design file -------------------------------------------------
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def _design_file(tmp_path, reference: str):
+    """examples/stage.toml with its [reference] table replaced."""
+    text = (EXAMPLES / "stage.toml").read_text()
+    plant = text[: text.index("[reference]")]
+    design = text[text.index("[design]") :] if "[design]" in text else ""
+    path = tmp_path / "stage_limits.toml"
+    path.write_text(plant + "[reference]\n" + reference + "\n" + design)
+    return path
+
+
+def test_design_file_reference_from_limits(tmp_path):
+    path = _design_file(
+        tmp_path,
+        "stroke = [1e-4, 1e-4]\nvelocity = 0.02\nacceleration = [2.0, 3.0]\n"
+        "jerk = 500.0\nsnap = 1e6\nt0 = 0.001",
+    )
+    reference = mrff.read_design_file(path).reference
+    expected = mrff.motion_profile(
+        [1e-4, 1e-4], velocity=0.02, acceleration=[2.0, 3.0], jerk=500.0, snap=1e6, t0=0.001
+    )
+    assert reference.names == ("x_m", "theta_y")
+    assert np.array_equal(reference.breakpoints, expected.breakpoints)
+    assert np.array_equal(reference.bernstein, expected.bernstein)
+
+
+def test_mrff_design_runs_with_a_limits_reference(tmp_path, capsys):
+    path = _design_file(
+        tmp_path, "stroke = [1e-4, -5e-5]\nvelocity = 0.02\nacceleration = 2.0\njerk = 500.0"
+    )
+    code = main(["design", str(path), "--T-u", "200e-6", "--out", str(tmp_path / "ff")])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    error = float(re.search(r"max relative frame error: (\S+)", out).group(1))
+    assert error < 1e-12
+    assert (tmp_path / "ff.csv").exists()
+
+
+@pytest.mark.parametrize(
+    ("reference", "words"),
+    [
+        ("stroke = [1e-4, 1e-4]\nduration = 0.02\nvelocity = 0.1\nacceleration = 1.0", "not both"),
+        ("stroke = [1e-4, 1e-4]\norder = 5\nvelocity = 0.1\nacceleration = 1.0", "not both"),
+        ("stroke = [1e-4, 1e-4]\nvelocity = 0.1", "missing acceleration"),
+        ("stroke = [1e-4, 1e-4]", "missing duration"),
+        ("stroke = [1e-4, 1e-4]\nvelocity = 0.1\nacceleration = -1.0", "acceleration"),
+        ("stroke = [1e-4, 1e-4]\nvelocity = 0.1\nacceleration = 1.0\nsnap = 1e6", "jerk"),
+        ("stroke = [1e-4, 1e-4]\nvelocity = [0.1, 0.2, 0.3]\nacceleration = 1.0", "velocity"),
+        ("stroke = [1e-4, 1e-4]\nvelocity = 'fast'\nacceleration = 1.0", "velocity"),
+        ("stroke = [1e-4, 1e-4]\nvelocity = 0.1\nacceleration = 1.0\njrek = 5.0", "jrek"),
+    ],
+)
+def test_design_file_limits_errors(tmp_path, reference, words):
+    path = _design_file(tmp_path, reference)
+    with pytest.raises(mrff.errors.FileFormatError, match=words):
+        mrff.read_design_file(path)

@@ -28,6 +28,7 @@ from mrff.files.readers import (
 )
 from mrff.files.reference_files import check_reference_outputs, read_reference_csv
 from mrff.plant import as_plant
+from mrff.profiles import motion_profile
 from mrff.reference import MAX_ORDER, Reference, point_to_point
 
 __all__ = ["PLANT_EXTENSIONS", "DesignFile", "read_design_file", "read_plant"]
@@ -36,7 +37,9 @@ PLANT_EXTENSIONS = (".toml", ".npz", ".mat")
 
 _NAME_KEYS = ("inputs", "outputs", "states", "input_units", "output_units", "state_units")
 _PLANT_KEYS = (*MATRIX_KEYS, *_NAME_KEYS, "name")
-_REFERENCE_KEYS = ("stroke", "duration", "order", "t0", "file")
+_LIMIT_KEYS = ("velocity", "acceleration", "jerk", "snap")
+_LIMIT_UNITS = ("SI units/s", "SI units/s^2", "SI units/s^3", "SI units/s^4")
+_REFERENCE_KEYS = ("stroke", "duration", "order", "t0", "file", *_LIMIT_KEYS)
 _DESIGN_KEYS = ("T_u", "indices", "duration")
 _TOP_KEYS = ("plant", "reference", "design", "title", "description")
 # the reference's own limit (exact coefficients in t); refused before anything is allocated
@@ -115,7 +118,10 @@ def read_design_file(path) -> DesignFile:
         ``.toml``, ``.npz`` or ``.mat`` (see :func:`read_plant`). In a TOML file,
         ``[reference]`` holds either point-to-point moves (``stroke`` (p values, SI),
         ``duration`` (s), optional ``order`` (odd, default 7) and ``t0`` (s, default 0);
-        see :func:`mrff.point_to_point`) or ``file = "knots.csv"`` (a knot table, relative
+        see :func:`mrff.point_to_point`), or time-optimal moves from motion limits
+        (``stroke``, ``velocity`` and ``acceleration``, optional ``jerk``, ``snap`` and
+        ``t0``: one number or one per output; see :func:`mrff.motion_profile`), or
+        ``file = "knots.csv"`` (a knot table, relative
         to the TOML file's folder; see :func:`read_reference_csv`). ``[design]`` holds
         optional ``T_u`` (s), ``indices`` (list of int) and ``duration`` (s).
 
@@ -323,12 +329,21 @@ def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Refere
             raise MissingFileError(f"{path}: [reference] file: {error}") from error
         check_reference_outputs(reference, outputs, source=path)
         return reference
-    missing = [key for key in ("stroke", "duration") if key not in table]
+    limits = [key for key in _LIMIT_KEYS if key in table]
+    if limits and ("duration" in table or "order" in table):
+        raise fail(
+            path,
+            "[reference] gives either duration (and order) or motion limits "
+            f"({', '.join(limits)}), not both: a move from limits takes the shortest time",
+        )
+    required = ("stroke", "velocity", "acceleration") if limits else ("stroke", "duration")
+    missing = [key for key in required if key not in table]
     if missing:
         raise fail(
             path,
             f"[reference] is missing {', '.join(missing)}: give stroke = [one value per "
-            "output, SI units] and duration (s), or file = 'reference.csv'",
+            "output, SI units] and duration (s), or stroke and limits velocity, acceleration "
+            "(optional jerk, snap), or file = 'reference.csv'",
         )
     stroke = table["stroke"]
     if isinstance(stroke, (int, float)) and not isinstance(stroke, bool):
@@ -340,6 +355,11 @@ def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Refere
             f"[reference] stroke has {stroke.size} values but the plant has {len(outputs)} "
             f"outputs {list(outputs)}; give one per output",
         )
+    t0 = _number(path, "[reference] t0", table.get("t0", 0.0), "s")
+    if not math.isfinite(t0):
+        raise fail(path, f"[reference] t0 must be a finite number in s, got {brief(t0)}")
+    if limits:
+        return _profile_from_toml(path, table, stroke, t0, outputs)
     duration = _positive(path, "[reference] duration", table["duration"], "s")
     order = table.get("order", 7)
     if isinstance(order, bool) or not isinstance(order, int):
@@ -350,10 +370,31 @@ def _reference_from_toml(path: Path, table, plant: control.StateSpace) -> Refere
             f"[reference] order must be an odd integer of at most {MAX_REFERENCE_ORDER} "
             f"(higher orders are not exact in double precision), got {brief(order)}",
         )
-    t0 = _number(path, "[reference] t0", table.get("t0", 0.0), "s")
-    if not math.isfinite(t0):
-        raise fail(path, f"[reference] t0 must be a finite number in s, got {brief(t0)}")
     try:
         return point_to_point(stroke, duration, order=order, t0=t0, names=outputs)
+    except MRFFError as error:
+        raise fail(path, f"[reference]: {error}") from error
+
+
+def _profile_from_toml(path: Path, table, stroke: np.ndarray, t0: float, outputs) -> Reference:
+    """A time-optimal move (:func:`mrff.motion_profile`) from the ``[reference]`` limits."""
+    limits = {}
+    for key, unit in zip(_LIMIT_KEYS, _LIMIT_UNITS, strict=True):
+        if key not in table:
+            continue
+        value = table[key]
+        if isinstance(value, list):
+            values = _matrix(path, f"[reference] {key}", value).reshape(-1)
+            if values.size != stroke.size:
+                raise fail(
+                    path,
+                    f"[reference] {key} has {values.size} values but the plant has "
+                    f"{stroke.size} outputs {list(outputs)}; give one number or one per output",
+                )
+            limits[key] = values
+        else:
+            limits[key] = _number(path, f"[reference] {key}", value, unit)
+    try:
+        return motion_profile(stroke, **limits, t0=t0, names=outputs)
     except MRFFError as error:
         raise fail(path, f"[reference]: {error}") from error
