@@ -108,6 +108,20 @@ def _ruckig_time(d, v, a, j):
 
 
 # ---- evaluation bounds --------------------------------------------------------------------
+def _quantum(reference) -> float:
+    """The float spacing the phase durations are rounded up to (motion_profile's notes):
+    break points and widths are exact multiples of it."""
+    start, length = reference.start, reference.end - reference.start
+    return float(np.spacing(2.0 * (abs(start) + 2.0 * length)))
+
+
+def _top_rtol(reference, order: int) -> float:
+    """Relative tolerance of the top derivative's level: 1e-12, or the rounding up of the
+    shortest phase to the quantum (the level is lowered by about order * quantum / h)."""
+    shortest = float(np.diff(reference.breakpoints).min())
+    return 1e-12 + 4.0 * order * _quantum(reference) / shortest
+
+
 def _evaluation_bound(reference, derivative: int) -> np.ndarray:
     """Per piece and output, a bound on the rounding of the evaluated derivative: the
     normalized coefficients carry a few ``d`` eps of their size, amplified by the
@@ -223,7 +237,8 @@ def test_fourth_order_fifteen_phases_when_every_limit_is_reached():
     assert np.all(np.abs(peaks - limits) <= 1e-12 * limits + bounds)
     # the exact coefficients: snap / 4! on every piece, of sign + 0 - 0 - 0 + ...
     top = np.asarray(reference.coefficients)[0, :, 0] * 24.0
-    assert np.allclose(np.abs(top[top != 0.0]), 200.0, rtol=1e-15, atol=0.0)
+    rtol = _top_rtol(reference, 4)
+    assert np.allclose(np.abs(top[top != 0.0]), 200.0, rtol=rtol, atol=0.0)
     assert np.count_nonzero(top) == 8
 
 
@@ -244,7 +259,9 @@ def test_random_moves_exact_smooth_and_within_limits(order, exponents, negative)
     assert reference.smoothness[0] == order - 1  # the top derivative switches
     _check_within_limits(reference, order, limits)
     top = np.asarray(reference.coefficients)[0, :, 0] * math.factorial(order)
-    assert np.allclose(np.abs(top[top != 0.0]), limits[-1], rtol=4 * EPS, atol=0.0)
+    rtol = _top_rtol(reference, order)
+    assert np.allclose(np.abs(top[top != 0.0]), limits[-1], rtol=rtol, atol=0.0)
+    assert np.all(np.abs(top) <= limits[-1])
 
 
 @pytest.mark.parametrize("order", [2, 3, 4])
@@ -319,8 +336,11 @@ def test_grid_puts_every_break_point_on_a_frame_within_the_limits(order, t0):
     distance = [1e-3, -2.5e-3]
     limits = _limits(order, v=0.05, a=1.0, j=100.0, s=1e5)
     reference = mrff.motion_profile(distance, **limits, t0=t0, grid=T_f)
-    frames = (reference.breakpoints - t0) / T_f
-    assert np.allclose(frames, np.round(frames), rtol=0, atol=64 * EPS * frames.max())
+    frames = np.round((reference.breakpoints - t0) / T_f)
+    # on the frame grid to float rounding: the frame period rounded up to the quantum, so
+    # frame C is off by at most C + 1 quanta (and t0 rounded to one)
+    drift = np.abs(reference.breakpoints - (t0 + frames * T_f))
+    assert np.all(drift <= (frames + 2) * _quantum(reference)), drift
     assert np.array_equal(reference.final_value, distance)
     assert np.all(reference.continuity >= order - 1)
     _check_within_limits(reference, order, list(limits.values()))
@@ -471,3 +491,28 @@ def test_design_file_limits_errors(tmp_path, reference, words):
     path = _design_file(tmp_path, reference)
     with pytest.raises(mrff.errors.FileFormatError, match=words):
         mrff.read_design_file(path)
+
+
+def test_random_multi_axis_moves_anywhere_in_time():
+    # several axes, shifted starts, on and off a grid: exact ends, C^(order-1), within limits
+    rng = np.random.default_rng(15)
+    for _ in range(60):
+        order, count = int(rng.integers(2, 5)), int(rng.integers(1, 4))
+        distance = 10.0 ** rng.uniform(-4, 0, count) * rng.choice([-1.0, 1.0], count)
+        limits = [10.0 ** (rng.uniform(-1.5, 1.5, count) + k) for k in range(order)]
+        grid = None if rng.random() < 0.4 else 10.0 ** rng.uniform(-4, -2)
+        t0 = 0.0 if rng.random() < 0.5 else rng.uniform(-1.0, 1.0)
+        synchronize = bool(rng.random() < 0.8)
+        reference = mrff.motion_profile(
+            distance,
+            **dict(zip(NAMES, limits, strict=False)),
+            grid=grid,
+            t0=t0,
+            synchronize=synchronize,
+        )
+        assert np.array_equal(reference.final_value, distance)
+        assert np.all(reference.continuity >= order - 1)
+        _check_within_limits(reference, order, np.array(limits).T)
+        if synchronize:
+            for axis in range(count):
+                assert reference.output(axis).end == reference.end

@@ -48,7 +48,9 @@ _LIMIT_NAMES = ("velocity", "acceleration", "jerk", "snap")
 _UNITS = ("m/s", "m/s^2", "m/s^3", "m/s^4")
 # a duration below this fraction of its pulse is rounding noise of a limit reached exactly
 # (or changes the peaks by less than it): it is set to zero
-_NEGLIGIBLE = 2.0**-30
+_NEGLIGIBLE = 2.0**-26
+# phase durations of two axes this close (relative) are the same phase, rounded differently
+_SAME = 2.0**-30
 # a derivative within this many eps of its peak's size at a phase switch is rounding of a zero
 _RESIDUAL = 1024.0 * float(np.finfo(float).eps)
 
@@ -328,8 +330,18 @@ def motion_profile(
     each limiting case are roots of polynomials of degree at most 3, here in closed form).
     For order 2 this is ``T = d / v + v / a`` when ``v^2 / a < d``, else
     ``T = 2 sqrt(d / a)``; for order 3 the jerk time is
-    ``min(a / j, sqrt(v / j), (d / 2 j)^(1/3))``. A duration below ``2^-30`` of its pulse is
+    ``min(a / j, sqrt(v / j), (d / 2 j)^(1/3))``. A duration below ``2^-26`` of its pulse is
     set to zero (it is rounding of a limit reached exactly).
+
+    Every phase duration is rounded up to a whole multiple of a power of two, the quantum
+    ``q``, the float spacing at twice the move's end, and ``t0`` to the nearest multiple of
+    ``q`` (a shift below one spacing): the break points and the piece widths are then exact
+    floats, so each piece is exactly the phase its coefficients were computed for. The top
+    derivative's level is then ``distance / prod_k (l_(k+1) + tau_k)``, below the limit by
+    about ``order q / h`` relative (``h`` the shortest phase). On a grid, the frame period is
+    rounded up to a multiple of ``q`` (frame ``C`` lies within ``C + 1`` quanta of
+    ``t0 + C T_f``). Off the grid, synchronized axes' totals are made equal by lengthening
+    each one's lowest phase by a few quanta.
 
     References
     ----------
@@ -367,7 +379,6 @@ def motion_profile(
     for axis in moving:
         tau = _phase_durations(abs(float(distance[axis])), limits[:, axis])
         durations[axis] = tau if grid is None else _on_grid(tau, grid)
-    own = {axis: tuple(tau) for axis, tau in durations.items()}
     if synchronize:
         longest = max(_total(tau) for tau in durations.values())
         for axis in moving:
@@ -375,27 +386,23 @@ def motion_profile(
                 durations[axis] = _synchronized(
                     durations[axis], longest, abs(distance[axis]), limits[:, axis], grid
                 )
-    longest = max(_total(tau) for tau in durations.values())
+    if synchronize and grid is None:
+        durations = _shared_phases(durations)
+    quantum, start, counts = _quantized(durations, t0, grid, synchronize)
+    end = start + max(_total(m) for m in counts.values()) * quantum
     references = []
     for axis in range(count):
-        if axis not in durations:
-            end = t0 + (longest if grid is None else longest * grid)
+        if axis not in counts:
             zero = np.zeros((order + 1, 1, 1))
             references.append(
-                Reference._from_bernstein(np.array([t0, end]), zero, None, power=zero)
+                Reference._from_bernstein(np.array([start, end]), zero, None, power=zero)
             )
             continue
-        tau = durations[axis]
-        seconds = np.asarray(tau, dtype=float) * (1.0 if grid is None else grid)
+        seconds = counts[axis].astype(float) * quantum  # exact: integer multiples of quantum
         size = abs(float(distance[axis]))
-        level = limits[-1, axis]
-        if grid is not None or tuple(tau) != own[axis]:
-            level = size / _unit_distance(seconds)
-        _, widths, _ = _phase_list(np.asarray(tau))
-        if grid is None:
-            breakpoints = t0 + np.concatenate([[0.0], np.cumsum(widths)])
-        else:
-            breakpoints = t0 + np.concatenate([[0], np.cumsum(widths.astype(np.int64))]) * grid
+        level = min(limits[-1, axis], size / _unit_distance(seconds))
+        _, widths, _ = _phase_list(counts[axis])
+        breakpoints = start + np.concatenate([[0], np.cumsum(widths)]).astype(float) * quantum
         breakpoints = _checked_pieces(breakpoints, axis)
         sign = math.copysign(1.0, distance[axis])
         references.append(
@@ -406,3 +413,63 @@ def motion_profile(
         power = np.array(only.coefficients)
         return Reference._from_bernstein(only.breakpoints, only.bernstein, names, power=power)
     return Reference.stack(references, names=names)
+
+
+def _shared_phases(durations: dict) -> dict:
+    """Phase durations of different axes equal to rounding (time-scaled moves of the same
+    shape) made exactly equal, so their break points coincide instead of lying a few float
+    spacings apart (pieces too short to represent)."""
+    slowest_first = sorted(durations, key=lambda axis: -_total(durations[axis]))
+    seen: list[list[float]] = [[] for _ in range(durations[slowest_first[0]].size)]
+    result = {}
+    for axis in slowest_first:
+        tau = np.array(durations[axis])
+        for k in range(2, tau.size):
+            match = [v for v in seen[k] if abs(v - tau[k]) <= _SAME * v]
+            if match:
+                tau[k] = match[0]
+            elif tau[k] > 0.0:
+                seen[k].append(tau[k])
+        result[axis] = tau
+    return result
+
+
+def _quantized(durations: dict, t0: float, grid: float | None, synchronize: bool):
+    """Durations as integer multiples of a power of two ``quantum`` (the float spacing at
+    twice the move's end), rounded up, and ``t0`` rounded to a multiple of it: every break
+    point ``start + M quantum`` and every piece width is then exact in float, mirrored
+    phases are exactly equal, and the pieces are exactly the phases the coefficients were
+    computed for (a width rounded by the break points would leave e.g. a residual jerk
+    after a jerk pulse, which a long cruise would integrate). On a grid, the frame period
+    is rounded up to a multiple of the quantum (break points on the frame grid to about a
+    spacing per frame). Synchronized axes a few quanta short lengthen their lowest phase.
+    Returns ``(quantum, start, {axis: counts})``."""
+    seconds = {
+        axis: np.asarray(tau, dtype=float) * (1.0 if grid is None else grid)
+        for axis, tau in durations.items()
+    }
+    longest = max(_total(value) for value in seconds.values())
+    quantum = float(np.spacing(2.0 * (abs(t0) + 2.0 * longest)))
+    start = round(t0 / quantum) * quantum
+    if grid is not None:
+        frame = math.ceil(grid / quantum)
+        counts = {axis: np.asarray(tau, dtype=np.int64) * frame for axis, tau in durations.items()}
+    else:
+        counts = {
+            axis: np.array([math.ceil(value / quantum) for value in tau], dtype=np.int64)
+            for axis, tau in seconds.items()
+        }
+    if synchronize and grid is None:
+        # a common total that is a multiple of 2^(n-1) quanta: every axis's shortfall is then
+        # a multiple of the weight 2^(j-1) of its lowest phase j in T = sum 2^(j-1) tau_j, so
+        # it is added to that phase (the cruise if any) exactly, and pulse midpoints shared
+        # by two axes (T/2, T/4, ...) coincide exactly
+        weight = 2 ** (next(iter(counts.values())).size - 2)
+        totals = {
+            axis: sum(int(m[j]) << (j - 1) for j in range(1, m.size)) for axis, m in counts.items()
+        }
+        total = -(-max(totals.values()) // weight) * weight
+        for axis, m in counts.items():
+            lowest = next(j for j in range(1, m.size) if m[j] > 0)
+            m[lowest] += (total - totals[axis]) >> (lowest - 1)
+    return quantum, start, counts
