@@ -516,3 +516,17 @@ def test_random_multi_axis_moves_anywhere_in_time():
         if synchronize:
             for axis in range(count):
                 assert reference.output(axis).end == reference.end
+
+
+def test_knot_table_round_trip_keeps_the_profile(tmp_path):
+    profile = mrff.motion_profile(
+        [1e-4, -5e-5], velocity=0.02, acceleration=2.0, jerk=500.0, snap=1e6, t0=0.001
+    )
+    mrff.write_reference_csv(tmp_path / "profile.csv", profile)
+    back = mrff.read_reference_csv(tmp_path / "profile.csv")
+    assert np.array_equal(back.breakpoints, profile.breakpoints)
+    assert np.all(back.continuity >= 3)
+    t = np.linspace(0.0, profile.end + 1e-3, 2001)
+    for r in range(3):  # knots to 17 digits: values and low derivatives to round-off
+        bound = 4.0 * (_evaluation_bound(profile, r) + _evaluation_bound(back, r)).max(axis=0)
+        assert np.all(np.abs(back(t, r) - profile(t, r)).max(axis=0) <= bound)
