@@ -91,8 +91,14 @@ def measure(case: PublishedPlant) -> dict:
 def table_rows(rows: list[dict]) -> list[list[str]]:
     cells = []
     for row in rows:
-        first = [row["plant"], row["source"], str(row["n"]), str(row["m"]), row["zeros"],
-                 f"{row['T_u']:.4g}"]
+        first = [
+            row["plant"],
+            row["source"],
+            str(row["n"]),
+            str(row["m"]),
+            row["zeros"],
+            f"{row['T_u']:.4g}",
+        ]
         if "error" in row:
             cells.append([*first, "refused", "-", row["error"].replace("|", "/"), "-"])
             continue

@@ -12,7 +12,6 @@ import pytest
 import mrff
 from mrff.errors import (
     ContinuousTimeError,
-    DimensionError,
     MRFFTypeError,
     NonFiniteError,
     ParameterError,
@@ -60,14 +59,20 @@ CASES = [
     ),
     (
         mrff.state_trajectory,
-        ((np.eye(2) * -1.0, [[1.0, 1.0], [1.0, 1.0]], np.eye(2)), mrff.point_to_point([1.0, 1.0], 1.0)),
+        (
+            (np.eye(2) * -1.0, [[1.0, 1.0], [1.0, 1.0]], np.eye(2)),
+            mrff.point_to_point([1.0, 1.0], 1.0),
+        ),
         {},
         UnsupportedPlantError,
         "rank deficient",
     ),
     (
         mrff.state_trajectory,
-        (control.ss(control.tf([1.0, 0.0], np.poly([-1.0, -2.0, -3.0]))), mrff.point_to_point(1.0, 1.0)),
+        (
+            control.ss(control.tf([1.0, 0.0], np.poly([-1.0, -2.0, -3.0]))),
+            mrff.point_to_point(1.0, 1.0),
+        ),
         {},
         UnsupportedPlantError,
         "zero at s = 0.*causal inverse exists",
@@ -92,7 +97,9 @@ def test_admissible_indices_budget_is_checked_before_generation():
 
     assert _composition_count(40, 20, 4) > 1_000_000
     for n, m, frame in [(4, 2, 2), (7, 3, 3), (12, 6, 4)]:
-        assert _composition_count(n, m, frame) == sum(1 for _ in _hold_rule_compositions(n, m, frame))
+        assert _composition_count(n, m, frame) == sum(
+            1 for _ in _hold_rule_compositions(n, m, frame)
+        )
 
 
 @pytest.mark.slow

@@ -53,6 +53,7 @@ CORE = {
     "mrff.multirate",
     "mrff.simulate",
     "mrff.numerics",
+    "mrff.profiles",
 }
 #: What the core never imports: the studies, the files, the figures and the command line.
 NOT_IN_THE_CORE = {

@@ -242,7 +242,9 @@ class TestInvariantZeros:
         s = sympy.Symbol("s")
         exact = [sympy.Matrix(M.tolist()).applyfunc(sympy.nsimplify) for M in (A, B, C)]
         rosenbrock = sympy.Matrix(
-            sympy.BlockMatrix([[exact[0] - s * sympy.eye(4), exact[1]], [exact[2], sympy.zeros(p, m)]])
+            sympy.BlockMatrix(
+                [[exact[0] - s * sympy.eye(4), exact[1]], [exact[2], sympy.zeros(p, m)]]
+            )
         )
         # the zeros are the roots of the gcd of the maximal (order n + min(m, p)) minors
         size = 4 + min(m, p)

@@ -24,7 +24,7 @@ import pytest
 import scipy.linalg
 
 import mrff
-from mrff.errors import IllConditionedWarning, UnsupportedPlantError
+from mrff.errors import IllConditionedWarning
 from mrff.models.published import PUBLISHED_PLANTS, PublishedPlant, published_plant
 
 #: issue 10, "Done when": C x_d = y_d to this fraction of the stroke

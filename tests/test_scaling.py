@@ -92,8 +92,16 @@ EXAMPLES = {
     "hdd modal": (hdd_modal(), mrff.point_to_point(STROKE, 2e-3, order=5), 5e-5),
     "companion 0.1..1e5": (COMPANION, mrff.point_to_point(STROKE, 200.0, order=9), 1e-3),
     "lag chain 1..1e6": (lag_chain(), mrff.point_to_point(STROKE, 10.0, order=9), 1e-4),
-    "non-decouplable 2x2": (non_decouplable(), mrff.point_to_point([STROKE, -STROKE], 1.0, order=9), 1e-2),
-    "first-order 2x2 (n = m)": (first_order_2x2(), mrff.point_to_point([STROKE, STROKE], 50.0, order=3), 0.5),
+    "non-decouplable 2x2": (
+        non_decouplable(),
+        mrff.point_to_point([STROKE, -STROKE], 1.0, order=9),
+        1e-2,
+    ),
+    "first-order 2x2 (n = m)": (
+        first_order_2x2(),
+        mrff.point_to_point([STROKE, STROKE], 50.0, order=3),
+        0.5,
+    ),
 }
 
 
@@ -154,7 +162,16 @@ def _rescaled(plant, seed):
     T = 10.0 ** rng.uniform(-8, 8, n)
     inputs = 10.0 ** rng.uniform(-4, 4, m)
     outputs = 10.0 ** rng.uniform(-4, 4, C.shape[0])
-    return (T[:, None] * A / T[None, :], T[:, None] * B * inputs[None, :], outputs[:, None] * C / T[None, :]), T, inputs, outputs
+    return (
+        (
+            T[:, None] * A / T[None, :],
+            T[:, None] * B * inputs[None, :],
+            outputs[:, None] * C / T[None, :],
+        ),
+        T,
+        inputs,
+        outputs,
+    )
 
 
 SCALED_PLANTS = {name: EXAMPLES[name][0] for name in EXAMPLES}
@@ -273,7 +290,7 @@ def test_non_decouplable_x_d_matches_sympy():
     # y = (x1, x2): solve the state equations for x and u given y
     t = sympy.Symbol("t")
     y1, y2 = sympy.Function("y1")(t), sympy.Function("y2")(t)
-    x3, x4, u1, u2 = sympy.symbols("x3 x4 u1 u2")
+    x3, x4, _u1, u2 = sympy.symbols("x3 x4 u1 u2")
     equations = [
         sympy.Eq(sympy.diff(y1, t), u2),
         sympy.Eq(sympy.diff(y2, t), x3),
@@ -287,7 +304,10 @@ def test_non_decouplable_x_d_matches_sympy():
     times = np.linspace(breakpoints[0], breakpoints[1], 41)[1:-1]
     tau = t - sympy.nsimplify(breakpoints[0])
     polynomials = [
-        sum(sympy.nsimplify(float(c)) * tau**power for power, c in enumerate(coefficients[::-1, 0, i]))
+        sum(
+            sympy.nsimplify(float(c)) * tau**power
+            for power, c in enumerate(coefficients[::-1, 0, i])
+        )
         for i in range(2)
     ]
     exact = [
@@ -303,7 +323,7 @@ def test_non_decouplable_x_d_matches_sympy():
 # ---- n = m --------------------------------------------------------------------------------
 def test_n_equals_m_through_the_pipeline():
     plant = first_order_2x2()
-    A, B, C = plant
+    _A, _B, C = plant
     reference = mrff.point_to_point([STROKE, STROKE], 50.0, order=3)
     xd = mrff.state_trajectory(plant, reference)
     t = np.linspace(0.0, 60.0, 301)

@@ -799,7 +799,9 @@ class MultirateFeedforward:
         # eq. (44): B u[i] = x_d[i+1] - A x_d[i], all frames in one solve (x_d is finite)
         right = desired[1:] - desired[:-1] @ self.A.T
         right[0] = desired[1]  # rest start: the plant is at x = 0 at the first frame
-        scaled = scipy.linalg.lu_solve(self._lu, (right * self._row_scale[None, :]).T, check_finite=False)
+        scaled = scipy.linalg.lu_solve(
+            self._lu, (right * self._row_scale[None, :]).T, check_finite=False
+        )
         lifted = scaled.T * self._column_scale[None, :]
         self._warn_if_inputs_cancel(lifted, desired)
         return self._unlift(lifted, start=float(instants[0]))

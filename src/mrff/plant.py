@@ -178,7 +178,8 @@ def _real_matrix(value, name: str) -> np.ndarray:
     except (TypeError, ValueError):
         kind = "O"
     if kind in "bUS" or (
-        kind == "O" and any(isinstance(entry, (str, bytes, bool, np.bool_)) for entry in _entries(value))
+        kind == "O"
+        and any(isinstance(entry, (str, bytes, bool, np.bool_)) for entry in _entries(value))
     ):
         raise MRFFTypeError(
             f"{name} must be a real numeric array, got entries of type "

@@ -187,8 +187,14 @@ def _check_smoothness(reference: Reference, orders: np.ndarray) -> None:
                 f"{have + 1} jumps at t = {where:g} s), but this plant needs derivatives "
                 f"0..{needed} of it continuous (C^{needed}) or x_d / u_d would contain an "
                 f"impulse; use a smoother reference, e.g. point_to_point(..., "
-                f"order={max(2 * needed + 1, 3)})"
+                f"order={max(2 * needed + 1, 3)}){_profile_hint(needed)}"
             )
+
+
+def _profile_hint(needed: int) -> str:
+    """The motion_profile that is smooth enough: order ``k`` is C^(k-1) (k = 2, 3, 4)."""
+    limits = {1: "velocity=..., acceleration=...", 2: "..., jerk=...", 3: "..., jerk=..., snap=..."}
+    return f" or motion_profile({limits[needed]})" if needed in limits else ""
 
 
 # Sub-intervals of the zero dynamics have ||J||_1 l <= _THETA; the Taylor series of eta is

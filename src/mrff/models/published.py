@@ -104,9 +104,7 @@ class PublishedPlant:
     def plant(self) -> control.StateSpace:
         """The plant ``(A, B, C, 0)`` as a continuous-time python-control ``StateSpace``."""
         m = self.n_inputs
-        return control.ss(
-            np.array(self.A), np.array(self.B), np.array(self.C), np.zeros((m, m))
-        )
+        return control.ss(np.array(self.A), np.array(self.B), np.array(self.C), np.zeros((m, m)))
 
     def reference(self) -> Reference:
         """Rest-to-rest move of ``stroke`` on every output over ``duration`` s."""
@@ -288,14 +286,30 @@ _BDT1_B = [
     [0.00046, 0.00046, 0],
 ]
 
-_DIS1_A11 = [[0.144, -0.058, 0.056, 0.042], [-0.506, -0.236, -0.020, -0.012],
-             [0, 0, -0.278, 0.291], [0, 0, 0, -0.330]]
-_DIS1_A12 = [[0.120, 2.1454, 0, 0.080], [-0.06, -0.909, 1.093, -0.040],
-             [0, 0, 0, 0.580], [0, 0, 0, 0]]
-_DIS1_A21 = [[0, 0, 0.303, 0.029], [-0.154, 0.133, -0.006, -0.004],
-             [-0.345, 0.304, -0.018, -0.014], [0, 0, 0, 0.247]]
-_DIS1_A22 = [[-1.67, 0, 0, 0.092], [-0.014, -1.688, 0.236, 0.013],
-             [-0.032, -0.611, -1.824, -0.024], [0, 0, 0, -1.978]]
+_DIS1_A11 = [
+    [0.144, -0.058, 0.056, 0.042],
+    [-0.506, -0.236, -0.020, -0.012],
+    [0, 0, -0.278, 0.291],
+    [0, 0, 0, -0.330],
+]
+_DIS1_A12 = [
+    [0.120, 2.1454, 0, 0.080],
+    [-0.06, -0.909, 1.093, -0.040],
+    [0, 0, 0, 0.580],
+    [0, 0, 0, 0],
+]
+_DIS1_A21 = [
+    [0, 0, 0.303, 0.029],
+    [-0.154, 0.133, -0.006, -0.004],
+    [-0.345, 0.304, -0.018, -0.014],
+    [0, 0, 0, 0.247],
+]
+_DIS1_A22 = [
+    [-1.67, 0, 0, 0.092],
+    [-0.014, -1.688, 0.236, 0.013],
+    [-0.032, -0.611, -1.824, -0.024],
+    [0, 0, 0, -1.978],
+]
 _DIS1_B1 = [[-0.076, 0.02], [0.588, -0.006], [0, 0.152], [0, 1.45]]
 _DIS1_B2 = [[0, 0.012], [0.162, -0.002], [0.414, -0.008], [0, 0.248]]
 
@@ -308,24 +322,43 @@ def _catalogue() -> dict[str, PublishedPlant]:
             f"{_COMPLEIB} AC1; from Y. S. Hung and A. G. J. MacFarlane, 'Multivariable "
             "feedback: a quasi-classical approach', Lecture Notes in Control and "
             "Information Sciences 40, Springer, 1982",
-            [[0, 0, 1.132, 0, -1], [0, -0.0538, -0.1712, 0, 0.0705], [0, 0, 0, 1, 0],
-             [0, 0.0485, 0, -0.8556, -1.013], [0, -0.2909, 0, 1.0532, -0.6859]],
+            [
+                [0, 0, 1.132, 0, -1],
+                [0, -0.0538, -0.1712, 0, 0.0705],
+                [0, 0, 0, 1, 0],
+                [0, 0.0485, 0, -0.8556, -1.013],
+                [0, -0.2909, 0, 1.0532, -0.6859],
+            ],
             [[0, 0, 0], [-0.12, 1, 0], [0, 0, 0], [4.419, 0, -1.665], [1.575, 0, -0.0732]],
             [[1, 0, 0, 0, 0], [0, 1, 0, 0, 0], [0, 0, 1, 0, 0]],
-            T_u=0.01, stroke=0.1, duration=4.0, order=7,
-            stable_zeros=0, unstable_zeros=0, relative_degree=2,
+            T_u=0.01,
+            stroke=0.1,
+            duration=4.0,
+            order=7,
+            stable_zeros=0,
+            unstable_zeros=0,
+            relative_degree=2,
         ),
         _published(
             "HE2",
             "AH-64 helicopter at 130 knots",
             f"{_COMPLEIB} HE2; from Ph. M. Fitzsimons, 'Reducing the computation required "
             "to solve a standard minimax problem', Automatica 31, pp. 1885-1887, 1995",
-            [[-0.0649, 0.0787, 0.1705, -0.5616], [0.0386, -0.939, 4.2277, 0.0198],
-             [0.1121, -0.4254, -0.7968, 0], [0, 0, 1, 0]],
+            [
+                [-0.0649, 0.0787, 0.1705, -0.5616],
+                [0.0386, -0.939, 4.2277, 0.0198],
+                [0.1121, -0.4254, -0.7968, 0],
+                [0, 0, 1, 0],
+            ],
             [[-0.9454, 0.5313], [-8.6476, -10.769], [19.0824, -2.8959], [0, 0]],
             [[1, 0, 0, 0], [0, 0, 0, 1]],
-            T_u=0.01, stroke=0.1, duration=4.0, order=7,
-            stable_zeros=0, unstable_zeros=1, relative_degree=2,
+            T_u=0.01,
+            stroke=0.1,
+            duration=4.0,
+            order=7,
+            stable_zeros=0,
+            unstable_zeros=1,
+            relative_degree=2,
         ),
         _published(
             "REA2",
@@ -333,12 +366,21 @@ def _catalogue() -> dict[str, PublishedPlant]:
             f"{_COMPLEIB} REA2 (REA1 without the last row of C); from Y. S. Hung and "
             "A. G. J. MacFarlane, 'Multivariable feedback: a quasi-classical approach', "
             "Lecture Notes in Control and Information Sciences 40, Springer, 1982",
-            [[1.4, -0.208, 6.715, -5.676], [-0.581, -4.29, 0, 0.675],
-             [1.067, 4.273, -6.654, 5.893], [0.048, 4.273, 1.343, -2.104]],
+            [
+                [1.4, -0.208, 6.715, -5.676],
+                [-0.581, -4.29, 0, 0.675],
+                [1.067, 4.273, -6.654, 5.893],
+                [0.048, 4.273, 1.343, -2.104],
+            ],
             [[0, 0], [5.679, 0], [1.136, -3.146], [1.136, 0]],
             [[1, 0, 1, -1], [0, 1, 0, 0]],
-            T_u=0.01, stroke=1.0, duration=2.0, order=7,
-            stable_zeros=2, unstable_zeros=0, relative_degree=1,
+            T_u=0.01,
+            stroke=1.0,
+            duration=2.0,
+            order=7,
+            stable_zeros=2,
+            unstable_zeros=0,
+            relative_degree=1,
         ),
         _published(
             "DIS1",
@@ -346,12 +388,21 @@ def _catalogue() -> dict[str, PublishedPlant]:
             f"{_COMPLEIB} DIS1; from H. Singh, R. H. Brown and D. S. Naidu, 'Unified "
             "approach to linear quadratic regulator with time-scale property', Optimal "
             "Control Applications and Methods 22, pp. 1-16, 2001",
-            np.block([[np.array(_DIS1_A11), np.array(_DIS1_A12)],
-                      [np.array(_DIS1_A21), np.array(_DIS1_A22)]]),
+            np.block(
+                [
+                    [np.array(_DIS1_A11), np.array(_DIS1_A12)],
+                    [np.array(_DIS1_A21), np.array(_DIS1_A22)],
+                ]
+            ),
             scipy.linalg.block_diag(np.array(_DIS1_B1), np.array(_DIS1_B2)),
             np.eye(8)[:4],
-            T_u=0.01, stroke=1.0, duration=4.0, order=7,
-            stable_zeros=2, unstable_zeros=0, relative_degree=1,
+            T_u=0.01,
+            stroke=1.0,
+            duration=4.0,
+            order=7,
+            stable_zeros=2,
+            unstable_zeros=0,
+            relative_degree=1,
         ),
         _published(
             "DIS2",
@@ -362,8 +413,13 @@ def _catalogue() -> dict[str, PublishedPlant]:
             [[-4, 2, 1], [3, -2, 5], [-7, 0, 3]],
             [[1, 0], [1, 0], [0, 1]],
             [[0, 1, 0], [0, 0, 1]],
-            T_u=0.01, stroke=1.0, duration=2.0, order=7,
-            stable_zeros=1, unstable_zeros=0, relative_degree=1,
+            T_u=0.01,
+            stroke=1.0,
+            duration=2.0,
+            order=7,
+            stable_zeros=1,
+            unstable_zeros=0,
+            relative_degree=1,
         ),
         _published(
             "DIS3",
@@ -371,14 +427,23 @@ def _catalogue() -> dict[str, PublishedPlant]:
             f"{_COMPLEIB} DIS3; from M. Saif and Y. Guan, 'Decentralized state "
             "estimation in large-scale interconnected dynamical systems', Automatica 28, "
             "pp. 215-219, 1992",
-            [[-1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [-1.0, 1.0, 1.0, 0.0, 0.0, 0.0],
-             [1.0, -2.0, -1.0, -1.0, 1.0, 1.0], [0.0, 0.0, 0.0, -1.0, 0.0, 0.0],
-             [-8.0, 1.0, -1.0, -1.0, -2.0, 0.0], [4.0, -0.5, 0.5, 0.0, 0.0, -4.0]],
-            [[0, 1, 0, 0], [1, 0, 0, 0], [1, 1, 0, 0], [0, 0, 0, -1], [0, 0, 1, 0],
-             [0, 0, 0, 1]],
+            [
+                [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                [-1.0, 1.0, 1.0, 0.0, 0.0, 0.0],
+                [1.0, -2.0, -1.0, -1.0, 1.0, 1.0],
+                [0.0, 0.0, 0.0, -1.0, 0.0, 0.0],
+                [-8.0, 1.0, -1.0, -1.0, -2.0, 0.0],
+                [4.0, -0.5, 0.5, 0.0, 0.0, -4.0],
+            ],
+            [[0, 1, 0, 0], [1, 0, 0, 0], [1, 1, 0, 0], [0, 0, 0, -1], [0, 0, 1, 0], [0, 0, 0, 1]],
             [[0, 1, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0], [0, 0, 0, 0, 1, 0], [0, 0, 0, 0, 0, 1]],
-            T_u=0.01, stroke=1.0, duration=2.0, order=7,
-            stable_zeros=1, unstable_zeros=1, relative_degree=1,
+            T_u=0.01,
+            stroke=1.0,
+            duration=2.0,
+            order=7,
+            stable_zeros=1,
+            unstable_zeros=1,
+            relative_degree=1,
         ),
         _published(
             "TG1",
@@ -389,8 +454,13 @@ def _catalogue() -> dict[str, PublishedPlant]:
             _TG1_A,
             [[0, 0]] * 8 + [[1.6667, 0], [0, 10]],
             [[1, 0, 0, 0, 0, 0, 0, 0, 0, 0], [-0.49134, 0, -0.63203, 0, 0, -0.20743, 0, 0, 0, 0]],
-            T_u=0.01, stroke=0.01, duration=2.0, order=7,
-            stable_zeros=5, unstable_zeros=0, relative_degree=3,
+            T_u=0.01,
+            stroke=0.01,
+            duration=2.0,
+            order=7,
+            stable_zeros=5,
+            unstable_zeros=0,
+            relative_degree=3,
         ),
         _published(
             "AGS",
@@ -400,10 +470,17 @@ def _catalogue() -> dict[str, PublishedPlant]:
             "Information Sciences 40, Springer, 1982, pp. 27 and 163",
             _AGS_A,
             _AGS_B,
-            [[0.264, 0.806, -1.42, -15, 0, 0, 0, 0, 0, 0, 0, 0],
-             [0, 0, 0, 0, 0, 4.9, 2.12, 1.95, 9.35, 25.8, 7.14, 0]],
-            T_u=0.3, stroke=1.0, duration=8.0, order=7,
-            stable_zeros=9, unstable_zeros=0, relative_degree=1,
+            [
+                [0.264, 0.806, -1.42, -15, 0, 0, 0, 0, 0, 0, 0, 0],
+                [0, 0, 0, 0, 0, 4.9, 2.12, 1.95, 9.35, 25.8, 7.14, 0],
+            ],
+            T_u=0.3,
+            stroke=1.0,
+            duration=8.0,
+            order=7,
+            stable_zeros=9,
+            unstable_zeros=0,
+            relative_degree=1,
         ),
         _published(
             "BDT1",
@@ -412,10 +489,18 @@ def _catalogue() -> dict[str, PublishedPlant]:
             "system design', Report of the IFAC Theory Committee, 1990",
             _BDT1_A,
             _BDT1_B,
-            [[0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0], [1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
-             [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1]],
-            T_u=10.0, stroke=0.01, duration=1024.0, order=7,
-            stable_zeros=7, unstable_zeros=0, relative_degree=2,
+            [
+                [0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 0],
+                [1, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0],
+                [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 1],
+            ],
+            T_u=10.0,
+            stroke=0.01,
+            duration=1024.0,
+            order=7,
+            stable_zeros=7,
+            unstable_zeros=0,
+            relative_degree=2,
         ),
         _published(
             "NN8",
@@ -424,8 +509,13 @@ def _catalogue() -> dict[str, PublishedPlant]:
             [[-0.2, 0.1, 1], [-0.05, 0, 0], [0, 0, -1]],
             [[0, 1], [0, 0.7], [1, 0]],
             [[1, 0, 0], [0, 1, 0]],
-            T_u=0.01, stroke=1.0, duration=4.0, order=7,
-            stable_zeros=0, unstable_zeros=0, relative_degree=1,
+            T_u=0.01,
+            stroke=1.0,
+            duration=4.0,
+            order=7,
+            stable_zeros=0,
+            unstable_zeros=0,
+            relative_degree=1,
         ),
         _published(
             "NN12",
@@ -433,12 +523,23 @@ def _catalogue() -> dict[str, PublishedPlant]:
             f"{_COMPLEIB} NN12; from J. Rosenthal and X. A. Wang, 'Output feedback pole "
             "placement with dynamic compensators', IEEE Trans. Automatic Control 41(6), "
             "pp. 830-843, 1996, Example 3.14",
-            [[0, 0, 0, 0, 0, 0], [1, 0, 0, 0, 0, -1], [0, 1, 0, 0, 0, 0],
-             [0, 0, 0, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, -1, 0, 1, 0]],
+            [
+                [0, 0, 0, 0, 0, 0],
+                [1, 0, 0, 0, 0, -1],
+                [0, 1, 0, 0, 0, 0],
+                [0, 0, 0, 0, 0, 0],
+                [0, 0, 0, 1, 0, 0],
+                [0, 0, -1, 0, 1, 0],
+            ],
             (-np.array([[1, 3], [0, 0], [0, -1], [0, 1], [0, 1], [0, 0]], dtype=float)),
             [[0, 0, 1, 0, 0, 0], [0, 0, 0, 0, 0, 1]],
-            T_u=0.01, stroke=1.0, duration=4.0, order=7,
-            stable_zeros=1, unstable_zeros=0, relative_degree=2,
+            T_u=0.01,
+            stroke=1.0,
+            duration=4.0,
+            order=7,
+            stable_zeros=1,
+            unstable_zeros=0,
+            relative_degree=2,
         ),
         _published(
             "NN13",
@@ -446,12 +547,23 @@ def _catalogue() -> dict[str, PublishedPlant]:
             f"{_COMPLEIB} NN13; from D.-W. Gu, P. Hr. Petkov and M. M. Konstantinov, "
             "'H_inf and H_2 optimization toolbox in SLICOT', SLICOT Working Note 1999-12, "
             "p. 15",
-            [[-1, 0, 4, 5, -3, -2], [-2, 4, -7, -2, 0, 3], [-6, 9, -5, 0, 2, -1],
-             [-8, 4, 7, -1, -3, 0], [2, 5, 8, -9, 1, -4], [3, -5, 8, 0, 2, -6]],
+            [
+                [-1, 0, 4, 5, -3, -2],
+                [-2, 4, -7, -2, 0, 3],
+                [-6, 9, -5, 0, 2, -1],
+                [-8, 4, 7, -1, -3, 0],
+                [2, 5, 8, -9, 1, -4],
+                [3, -5, 8, 0, 2, -6],
+            ],
             [[1, 0], [-5, 2], [7, -2], [1, -2], [0, 5], [-6, -2]],
             [[9, -3, 4, 0, 3, 7], [0, 1, -2, 1, -6, -2]],
-            T_u=0.001, stroke=1.0, duration=1.0, order=7,
-            stable_zeros=3, unstable_zeros=1, relative_degree=1,
+            T_u=0.001,
+            stroke=1.0,
+            duration=1.0,
+            order=7,
+            stable_zeros=3,
+            unstable_zeros=1,
+            relative_degree=1,
         ),
         _published(
             "HE4",
@@ -467,8 +579,13 @@ def _catalogue() -> dict[str, PublishedPlant]:
             "12.2 (heave velocity, pitch attitude, roll attitude, heading rate): rows 1-4 "
             "of the published C, the same rows COMPleib takes as C1 in HE5; rows 5-6 "
             "(body-axis roll and pitch rates) are extra measurements for feedback",
-            T_u=0.01, stroke=0.1, duration=4.0, order=7,
-            stable_zeros=2, unstable_zeros=0, relative_degree=2,
+            T_u=0.01,
+            stroke=0.1,
+            duration=4.0,
+            order=7,
+            stable_zeros=2,
+            unstable_zeros=0,
+            relative_degree=2,
         ),
         _published(
             "ROC9-plant",
@@ -478,8 +595,13 @@ def _catalogue() -> dict[str, PublishedPlant]:
             "placement constraints: an LMI approach', IEEE Trans. Automatic Control 41(3), "
             "pp. 358-367, 1996",
             *_mass_spring_chain(2),
-            T_u=0.05, stroke=1.0, duration=8.0, order=9,
-            stable_zeros=0, unstable_zeros=0, relative_degree=4,
+            T_u=0.05,
+            stroke=1.0,
+            duration=8.0,
+            order=9,
+            stable_zeros=0,
+            unstable_zeros=0,
+            relative_degree=4,
         ),
         _published(
             "ROC8-plant",
@@ -489,8 +611,13 @@ def _catalogue() -> dict[str, PublishedPlant]:
             "complementarity linearization algorithm for static output feedback and "
             "related problems', IEEE Trans. Automatic Control 42(8), pp. 1171-1176, 1997",
             *_mass_spring_chain(3),
-            T_u=0.05, stroke=1.0, duration=16.0, order=13,
-            stable_zeros=0, unstable_zeros=0, relative_degree=6,
+            T_u=0.05,
+            stroke=1.0,
+            duration=16.0,
+            order=13,
+            stable_zeros=0,
+            unstable_zeros=0,
+            relative_degree=6,
         ),
         _published(
             "ROC1-plant",
@@ -498,14 +625,25 @@ def _catalogue() -> dict[str, PublishedPlant]:
             f"{_COMPLEIB} ROC1, the plant (A, B, C) before COMPleib appends nc = 1 "
             "controller state; from K. Zhou, J. C. Doyle and K. Glover, 'Robust and "
             "optimal control', Prentice Hall, 1996, p. 517",
-            [[-0.161, -6.004, -0.58215, -9.9835, -0.40727, -3.982, 0, 0],
-             [1, 0, 0, 0, 0, 0, 0, 0], [0, 1, 0, 0, 0, 0, 0, 0], [0, 0, 1, 0, 0, 0, 0, 0],
-             [0, 0, 0, 1, 0, 0, 0, 0], [0, 0, 0, 0, 1, 0, 0, 0], [0, 0, 0, 0, 0, 1, 0, 0],
-             [0, 0, 0, 0, 0, 0, 1, 0]],
+            [
+                [-0.161, -6.004, -0.58215, -9.9835, -0.40727, -3.982, 0, 0],
+                [1, 0, 0, 0, 0, 0, 0, 0],
+                [0, 1, 0, 0, 0, 0, 0, 0],
+                [0, 0, 1, 0, 0, 0, 0, 0],
+                [0, 0, 0, 1, 0, 0, 0, 0],
+                [0, 0, 0, 0, 1, 0, 0, 0],
+                [0, 0, 0, 0, 0, 1, 0, 0],
+                [0, 0, 0, 0, 0, 0, 1, 0],
+            ],
             [[1], [0], [0], [0], [0], [0], [0], [0]],
             [[0, 0, 6.4432e-3, 2.3196e-3, 7.1252e-2, 1.0002, 0.10455, 0.99551]],
-            T_u=0.1, stroke=1.0, duration=16.0, order=7,
-            stable_zeros=3, unstable_zeros=2, relative_degree=3,
+            T_u=0.1,
+            stroke=1.0,
+            duration=16.0,
+            order=7,
+            stable_zeros=3,
+            unstable_zeros=2,
+            relative_degree=3,
         ),
         _published(
             "ROC4-plant",
@@ -514,14 +652,25 @@ def _catalogue() -> dict[str, PublishedPlant]:
             "controller state; from D. S. Bernstein and W. M. Haddad, 'LQG control with "
             "an H_inf performance bound: a Riccati equation approach', IEEE Trans. "
             "Automatic Control 34(3), pp. 293-305, 1989",
-            [[-0.1610, 1, 0, 0, 0, 0, 0, 0], [-6.0040, 0, 1, 0, 0, 0, 0, 0],
-             [-0.5822, 0, 0, 1, 0, 0, 0, 0], [-9.9835, 0, 0, 0, 1, 0, 0, 0],
-             [-0.4073, 0, 0, 0, 0, 1, 0, 0], [-3.9820, 0, 0, 0, 0, 0, 1, 0],
-             [0, 0, 0, 0, 0, 0, 0, 1], [0, 0, 0, 0, 0, 0, 0, 0]],
+            [
+                [-0.1610, 1, 0, 0, 0, 0, 0, 0],
+                [-6.0040, 0, 1, 0, 0, 0, 0, 0],
+                [-0.5822, 0, 0, 1, 0, 0, 0, 0],
+                [-9.9835, 0, 0, 0, 1, 0, 0, 0],
+                [-0.4073, 0, 0, 0, 0, 1, 0, 0],
+                [-3.9820, 0, 0, 0, 0, 0, 1, 0],
+                [0, 0, 0, 0, 0, 0, 0, 1],
+                [0, 0, 0, 0, 0, 0, 0, 0],
+            ],
             [[0], [0], [0.0064], [0.00235], [0.0713], [1.002], [0.1045], [0.995]],
             [[1, 0, 0, 0, 0, 0, 0, 0]],
-            T_u=0.1, stroke=1.0, duration=16.0, order=7,
-            stable_zeros=3, unstable_zeros=2, relative_degree=3,
+            T_u=0.1,
+            stroke=1.0,
+            duration=16.0,
+            order=7,
+            stable_zeros=3,
+            unstable_zeros=2,
+            relative_degree=3,
         ),
         _published(
             "HDD",
@@ -534,8 +683,12 @@ def _catalogue() -> dict[str, PublishedPlant]:
             "is left out (mrff has no delays)",
             *_hdd_benchmark(),
             T_u=60 / 7200 / 220 / 2,
-            stroke=100.0, duration=2.0**-9, order=7,
-            stable_zeros=8, unstable_zeros=4, relative_degree=2,
+            stroke=100.0,
+            duration=2.0**-9,
+            order=7,
+            stable_zeros=8,
+            unstable_zeros=4,
+            relative_degree=2,
         ),
     ]
     return {plant.name: plant for plant in plants}
@@ -554,7 +707,5 @@ def published_plant(name: str) -> PublishedPlant:
         For an unknown name; the message lists the known ones.
     """
     if name not in PUBLISHED_PLANTS:
-        raise ParameterError(
-            f"name must be one of {sorted(PUBLISHED_PLANTS)}, got {name!r}"
-        )
+        raise ParameterError(f"name must be one of {sorted(PUBLISHED_PLANTS)}, got {name!r}")
     return PUBLISHED_PLANTS[name]

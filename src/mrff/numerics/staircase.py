@@ -427,7 +427,10 @@ def check_plant(A, B, C, D, *, rtol: float) -> Balancing:
                 f"{name} = {m}: two {signals} act on the same states (or see the same "
                 f"combination of states); remove redundant {signals}"
             )
-    pairs = (("uncontrollable", balanced.A, balanced.B), ("unobservable", balanced.A.T, balanced.C.T))
+    pairs = (
+        ("uncontrollable", balanced.A, balanced.B),
+        ("unobservable", balanced.A.T, balanced.C.T),
+    )
     for kind, state, entry in pairs:
         hidden = uncontrollable_modes(state, entry, rtol=rtol)
         if hidden.size:
@@ -567,8 +570,7 @@ class _Staircase:
             raise _not_invertible("the staircase did not terminate")
         if self.F_u.shape[0] != m:
             raise _not_invertible(
-                f"only {self.F_u.shape[0]} of {m} input directions are fixed by output "
-                "derivatives"
+                f"only {self.F_u.shape[0]} of {m} input directions are fixed by output derivatives"
             )
 
     def _step(self, H: np.ndarray, Z: np.ndarray):
