@@ -11,18 +11,22 @@ then, beyond the paper,
   ``experiment`` and ``monte_carlo``);
 - the 6-DOF stage (:mod:`mrff.reproduce.report.six_dof`, ``--six-dof``; key ``six_dof``);
 - a stage with unstable zeros and preactuation (:mod:`mrff.reproduce.report.unstable_zeros`,
-  always; key ``unstable_zeros``).
+  always; key ``unstable_zeros``);
+- the stage on a snap-limited set-point from motion limits
+  (:mod:`mrff.reproduce.report.motion_profile`, always; key ``motion_profile``).
 """
 
 from __future__ import annotations
 
 from mrff.reproduce.report.base import ROUND_OFF, Section, SectionContext, SectionOutput
 from mrff.reproduce.report.experiment import ExperimentOptions, experiment_section
+from mrff.reproduce.report.motion_profile import MOTION_PROFILE_SECTION
 from mrff.reproduce.report.paper import PAPER_SECTIONS
 from mrff.reproduce.report.six_dof import SIX_DOF_SECTION
 from mrff.reproduce.report.unstable_zeros import UNSTABLE_ZEROS_SECTION
 
 __all__ = [
+    "MOTION_PROFILE_SECTION",
     "PAPER_SECTIONS",
     "ROUND_OFF",
     "SECTIONS",
@@ -52,7 +56,8 @@ def report_sections(
     Returns
     -------
     tuple of Section
-        The paper's four sections, the optional ones, then the unstable-zeros section.
+        The paper's four sections, the optional ones, then the unstable-zeros and the
+        motion-profile sections.
     """
     sections = list(PAPER_SECTIONS)
     if experiment is not None:
@@ -60,6 +65,7 @@ def report_sections(
     if six_dof:
         sections.append(SIX_DOF_SECTION)
     sections.append(UNSTABLE_ZEROS_SECTION)
+    sections.append(MOTION_PROFILE_SECTION)
     return tuple(sections)
 
 
