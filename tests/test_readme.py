@@ -74,3 +74,17 @@ def test_readme_validated_on_table_lists_every_published_plant_within_the_bounds
         condition, trajectory, frame = (float(cell) for cell in row[-3:])
         assert trajectory <= 1e-12
         assert frame <= 1e-10 or condition > 1e10
+
+
+def test_readme_motion_profile_example_says_what_it_claims():
+    import mrff
+
+    block = next(b for b in _python_blocks() if "motion_profile" in b)
+    namespace: dict = {"mrff": mrff}
+    exec(compile(block, "README.md", "exec"), namespace)
+    profile = namespace["profile"]
+    assert len(profile.breakpoints) - 1 == 14  # "14 phases"
+    np.testing.assert_allclose(profile.end - profile.start, 29.6e-3, rtol=1e-9)  # "29.6 ms"
+    np.testing.assert_array_equal(profile(np.array([profile.end]))[0], [100e-6, 100e-6])
+    errors = mrff.tracking_errors(mrff.simulate(namespace["stage_2dof"], namespace["u"]), profile)
+    assert np.all(errors.relative().frame <= 1e-12)
