@@ -88,3 +88,13 @@ def test_readme_motion_profile_example_says_what_it_claims():
     np.testing.assert_array_equal(profile(np.array([profile.end]))[0], [100e-6, 100e-6])
     errors = mrff.tracking_errors(mrff.simulate(namespace["stage_2dof"], namespace["u"]), profile)
     assert np.all(errors.relative().frame <= 1e-12)
+
+
+def test_packaging_files_agree_with_the_one_version():
+    """LICENSE is the declared MIT one; CITATION.cff carries the version of _version.py."""
+    import mrff
+
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License")
+    citation = (ROOT / "CITATION.cff").read_text()
+    assert re.search(rf"^version: {re.escape(mrff.__version__)}$", citation, flags=re.M)
+    assert 'dynamic = ["version"]' in (ROOT / "pyproject.toml").read_text()
