@@ -13,7 +13,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mrff import invariant_zeros
-from mrff.errors import DimensionError, NonFiniteError, ParameterError
+from mrff.errors import DimensionError, NonFiniteError, ParameterError, UnsupportedPlantError
 from mrff.models import SixDofStage
 
 
@@ -354,3 +354,22 @@ def test_random_stages_match_lagrangian_and_have_no_zeros(
 def test_impossible_parameters(changes, error, match):
     with pytest.raises(error, match=match):
         SixDofStage(**changes)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=UnsupportedPlantError,
+    reason="known limitation of the balancing: a centre of gravity offset of ~1e-34 m (107 "
+    "octaves below the other entries, inside the start's 120-octave range) still pulls the "
+    "power-of-two scaling far enough that the staircase calls C rank deficient; the start "
+    "needs a robust (e.g. Huber) loss instead of a range cut",
+)
+def test_a_negligible_centre_of_gravity_offset_keeps_the_stage_invertible():
+    stage = SixDofStage(
+        mass=1.0,
+        inertia=np.diag([0.0625, 0.0625, 0.0625]),
+        cog=(3.851859888774472e-34, 1.504632769052528e-36, 0.0),
+        force_points=np.zeros((3, 3)),
+        sensor_points=np.reshape([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0625, 0.0], (3, 3)),
+    )
+    assert invariant_zeros(stage.plant()).size == 0
