@@ -20,7 +20,9 @@ the clock grid on which its frame instants lie.
 from __future__ import annotations
 
 import html
+import threading
 import warnings
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from numbers import Integral
@@ -41,8 +43,15 @@ from mrff.errors import (
     SimulationOverflowWarning,
 )
 from mrff.numerics.delay import ClockAlignedSignal, plant_side, split_delay
-from mrff.numerics.recursion import one_blas_thread, propagate
-from mrff.plant import PlantLike, as_plant, plant_matrices, zoh_matrices
+from mrff.numerics.recursion import one_blas_thread, propagate_observed
+from mrff.plant import (
+    PlantLike,
+    _labels,
+    _normalized,
+    as_plant,
+    plant_matrices,
+    zoh_matrices,
+)
 from mrff.reference import Reference, match_outputs
 from mrff.signal import (
     FeedforwardSignal,
@@ -307,7 +316,10 @@ def simulate(
     the block recursion agrees with the plain loop to a few ``eps`` without drift, also on
     undamped plants over 10^7 samples (:mod:`mrff.numerics.recursion`).
     """
-    continuous = as_plant(plant)
+    # the checked matrices and names, without building a python-control object (~0.1 ms)
+    A, B, C, D, input_names, output_names, state_names, _ = _normalized(plant)
+    n, m = B.shape
+    p = C.shape[0]
     if not isinstance(signal, FeedforwardSignal):
         raise MRFFTypeError(
             f"signal must be a FeedforwardSignal, got {type(signal).__name__}; build one with "
@@ -316,19 +328,23 @@ def simulate(
     delay = (
         signal.input_delay if input_delay is None else input_delay_value(input_delay, "input_delay")
     )
-    if delay and isinstance(signal, ClockAlignedSignal):  # reported on its clock grid
-        return _on_the_clock_grid(continuous, signal, delay, x0, t_eval, intersample)
-    if delay:  # the same motion on the plant's grid times + delay, undelayed
+    if delay:
+        continuous = as_plant(plant)
+        if isinstance(signal, ClockAlignedSignal):  # reported on its clock grid
+            return _on_the_clock_grid(continuous, signal, delay, x0, t_eval, intersample)
+        # the same motion on the plant's grid times + delay, undelayed
         shifted, x0 = plant_side(continuous, signal, delay, x0)
         return simulate(
             continuous, shifted, x0=x0, t_eval=t_eval, intersample=intersample, input_delay=0.0
         )
-    A, B, C, D = plant_matrices(continuous)
-    n, m = B.shape
-    p = C.shape[0]
+    names = (
+        tuple(_labels(state_names, n, "x")),
+        tuple(_labels(input_names, m, "u")),
+        tuple(_labels(output_names, p, "y")),
+    )
     if signal.n_inputs != m:
         raise DimensionError(
-            f"signal has {signal.n_inputs} inputs but the plant has {m} ({continuous.input_labels})"
+            f"signal has {signal.n_inputs} inputs but the plant has {m} ({list(names[1])})"
         )
     x0 = _initial_state(x0, n)
     if isinstance(intersample, bool) or not isinstance(intersample, Integral):
@@ -352,44 +368,14 @@ def simulate(
     T_u = signal.T_u
     u = np.asarray(signal.values)
     t_start = float(signal.times[0])
+    after_end = signal.value_after_end
     with one_blas_thread():
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
-            Phi, Gamma = zoh_matrices(A, B, T_u)
-        if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
-            raise NonFiniteError(
-                f"the ZOH matrices expm(A T_u) over T_u = {T_u:g} s are not finite "
-                f"(||A|| T_u = {np.linalg.norm(A, 1) * T_u:.3g}): the plant grows beyond "
-                "double precision within one hold period; use a shorter T_u"
-            )
+        Phi, Gamma = _zoh(A, B, T_u)
         with np.errstate(over="ignore", invalid="ignore"):  # reported below, as one warning
-            outputs = np.empty((K + 1, p))
-            C_T, D_T = C.T, D.T
-            feedthrough = bool(np.any(D))  # D = 0 (strictly proper): no u @ D^T at all
-            after_end = signal.value_after_end
-            finite = [True]
-
-            def observe(states, first, stop):
-                # y = C x + D u for the rows just written, while they are in the cache; the
-                # input at row K (after the last hold) follows the signal's after_end rule
-                block = np.matmul(states[first:stop], C_T, out=outputs[first:stop])
-                if feedthrough:
-                    held = min(stop, K)
-                    if held > first:
-                        block[: held - first] += u[first:held] @ D_T
-                    if stop > K:
-                        block[K - first] += after_end @ D_T
-                # the sum of finite values is finite unless it overflows (then the exact
-                # check below runs too): one pass over data that is in the cache
-                if finite[0] and not (
-                    np.isfinite(np.add.reduce(states[first:stop], axis=None))
-                    and np.isfinite(np.add.reduce(block, axis=None))
-                ):
-                    finite[0] = False
-
-            states = propagate(Phi, Gamma, u, x0, observe=observe)
-            times = np.arange(K + 1, dtype=float)
-            times *= T_u
-            times += t_start  # t_start + k T_u, rounded as before
+            # states and outputs from the same chunk-sized operands (no pass over the
+            # states for C x + D u; with D = 0 no D work at all)
+            states, outputs, finite = propagate_observed(Phi, Gamma, C, D, u, x0, after_end)
+            times = _sample_times(K + 1, t_start, T_u)
             extra_times = extra_states = extra_outputs = None
             if intersample:
                 extra_times, extra_states, extra_outputs = _uniform_intersample(
@@ -400,12 +386,60 @@ def simulate(
                 extra_times, extra_states, extra_outputs = _at_instants(
                     A, B, C, D, states, held, t_start, T_u, t_eval
                 )
-    if not finite[0] or extra_times is not None:
+    if not finite or extra_times is not None:
         _warn_if_not_finite(times, states, outputs, extra_times, extra_states, extra_outputs)
 
-    return _result(
-        continuous, signal, times, states, outputs, extra_times, extra_states, extra_outputs
-    )
+    return _result(names, signal, times, states, outputs, extra_times, extra_states, extra_outputs)
+
+
+#: ``(Phi, Gamma)`` of recent ``(A, B, T_u)``, keyed by their bytes: repeated simulations
+#: of one plant skip the matrix exponential.
+_ZOH_CACHE: OrderedDict = OrderedDict()
+_ZOH_CACHE_ENTRIES = 32
+_ZOH_CACHE_LOCK = threading.Lock()
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, T_u: float) -> tuple[np.ndarray, np.ndarray]:
+    """``zoh_matrices(A, B, T_u)`` (read-only, cached), refused when not finite."""
+    key = (A.shape, B.shape, float(T_u), A.tobytes(), B.tobytes())
+    with _ZOH_CACHE_LOCK:
+        found = _ZOH_CACHE.get(key)
+        if found is not None:
+            _ZOH_CACHE.move_to_end(key)
+            return found
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+        Phi, Gamma = zoh_matrices(A, B, T_u)
+    if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
+        raise NonFiniteError(
+            f"the ZOH matrices expm(A T_u) over T_u = {T_u:g} s are not finite "
+            f"(||A|| T_u = {np.linalg.norm(A, 1) * T_u:.3g}): the plant grows beyond "
+            "double precision within one hold period; use a shorter T_u"
+        )
+    found = (read_only(np.ascontiguousarray(Phi)), read_only(np.ascontiguousarray(Gamma)))
+    if A.size + B.size <= 10**5:
+        with _ZOH_CACHE_LOCK:
+            _ZOH_CACHE[key] = found
+            while len(_ZOH_CACHE) > _ZOH_CACHE_ENTRIES:
+                _ZOH_CACHE.popitem(last=False)
+    return found
+
+
+#: Instants computed per step of :func:`_sample_times` (a few hundred KB, in the cache).
+_TIMES_CHUNK = 32768
+
+
+def _sample_times(count: int, t_start: float, T_u: float) -> np.ndarray:
+    """``t_start + k T_u`` for ``k = 0..count-1``, rounded as ``float(k) * T_u + t_start``,
+    written once, chunk by chunk (no full-size temporary, no second pass)."""
+    times = np.empty(count)
+    step = min(count, _TIMES_CHUNK)
+    counting = np.arange(step, dtype=float)
+    for first in range(0, count, step):
+        part = times[first : first + step]
+        np.add(counting[: part.size], first, out=part)  # exact: integers below 2^53
+        part *= T_u
+        part += t_start
+    return times
 
 
 def _on_the_clock_grid(plant, signal, delay, x0, t_eval, intersample) -> SimulationResult:
@@ -501,7 +535,14 @@ def _on_the_clock_grid(plant, signal, delay, x0, t_eval, intersample) -> Simulat
 
 def _result(plant, signal, times, states, outputs, extra_times, extra_states, extra_outputs):
     """The :class:`SimulationResult` of ``signal`` on ``plant`` (arrays frozen in place; the
-    inputs are the signal's own read-only values)."""
+    inputs are the signal's own read-only values). ``plant`` may be given as its
+    ``(state, input, output)`` names."""
+    if isinstance(plant, tuple):
+        state_names, input_names, output_names = plant
+    else:
+        state_names = tuple(plant.state_labels)
+        input_names = tuple(plant.input_labels)
+        output_names = tuple(plant.output_labels)
     return SimulationResult(
         times=_freeze(times),
         states=_freeze(states),
@@ -509,9 +550,9 @@ def _result(plant, signal, times, states, outputs, extra_times, extra_states, ex
         inputs=np.asarray(signal.values),
         T_u=signal.T_u,
         samples_per_frame=signal.samples_per_frame,
-        state_names=tuple(plant.state_labels),
-        input_names=tuple(plant.input_labels),
-        output_names=tuple(plant.output_labels),
+        state_names=state_names,
+        input_names=input_names,
+        output_names=output_names,
         intersample_times=_freeze(extra_times),
         intersample_states=_freeze(extra_states),
         intersample_outputs=_freeze(extra_outputs),

@@ -27,14 +27,15 @@ from __future__ import annotations
 import contextlib
 import math
 import threading
+from collections import OrderedDict
 from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["one_blas_thread", "propagate", "propagate_sequential"]
+__all__ = ["one_blas_thread", "propagate", "propagate_observed", "propagate_sequential"]
 
 #: Longest loop over block boundaries; longer ones are cut into blocks again.
-_LOOP_LIMIT = 256
+_LOOP_LIMIT = 32
 
 #: Bits of each factor that the slices of :func:`_slices` capture in total: what is left,
 #: and the slice products below it, are ``<= 2^-72`` of the largest entries (``1e-6 eps``).
@@ -221,6 +222,111 @@ def _dd_powers(base_hi: np.ndarray, base_lo: np.ndarray, L: int) -> tuple[np.nda
 
 
 # ---- the recursion -------------------------------------------------------------------------
+class _Operators:
+    """What the block recursion needs for one ``(Phi_hi + Phi_lo, Gamma, L)`` and, for
+    :func:`propagate_observed`, one ``(C, D)``: built once per plant and period and kept
+    in a small cache (:func:`_operators`), since the double-double powers alone cost
+    about a millisecond."""
+
+    __slots__ = (
+        "C",
+        "D",
+        "Gamma",
+        "L",
+        "Phi_L",
+        "Phi_L_lo",
+        "Phi_hi",
+        "Phi_lo",
+        "feedthrough",
+        "free_T",
+        "nbytes",
+        "reach",
+        "stacked",
+        "stacked_out",
+        "to_boundary_T",
+        "toeplitz_T",
+    )
+
+    def __init__(self, Phi_hi, Phi_lo, Gamma, L, C=None, D=None):
+        n, m = Gamma.shape
+        # copies: the cache outlives the caller's arrays, which may change
+        self.Phi_hi, self.Phi_lo, self.Gamma, self.L = Phi_hi.copy(), Phi_lo.copy(), Gamma.copy(), L
+        # powers[j] = Phi^j (correctly rounded) for j = 0..L; responses[j] = Phi^j Gamma
+        powers, powers_lo = _dd_powers(Phi_hi, Phi_lo, L)
+        responses = powers[:L] @ Gamma
+        # block boundaries: x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i]
+        self.to_boundary_T = np.ascontiguousarray(
+            responses[::-1].transpose(1, 0, 2).reshape(n, L * m).T
+        )
+        self.Phi_L, self.Phi_L_lo = powers[L].copy(), powers_lo[L].copy()
+        # in-block states: x[bL + j] = Phi^j x[bL] + sum_{i<j} Phi^(j-1-i) Gamma u[bL+i],
+        # as one product [x[bL] | u[bL..bL+L-1]] @ [free; toeplitz]^T per block
+        toeplitz = np.zeros((L, n, L, m))
+        for j in range(1, L):
+            toeplitz[j, :, :j, :] = responses[j - 1 :: -1].transpose(1, 0, 2)
+        self.stacked = np.concatenate(
+            [powers[:L].reshape(L * n, n).T, toeplitz.reshape(L * n, L * m).T], axis=0
+        )  # (n + L m, L n)
+        self.free_T, self.toeplitz_T = self.stacked[:n], self.stacked[n:]
+        self.stacked_out = None
+        self.C = None if C is None else C.copy()
+        self.D = None if D is None else D.copy()
+        self.feedthrough = D is not None and bool(np.any(D))
+        if C is not None:
+            # outputs y[bL + j] = C x[bL + j] + D u[bL + j] from the same operand: the
+            # columns C [Phi^j | toeplitz_j], plus D at input j (skipped when D = 0)
+            p = C.shape[0]
+            out = (self.stacked.reshape(n + L * m, L, n) @ C.T).reshape(n + L * m, L * p)
+            if self.feedthrough:
+                for j in range(L):
+                    out[n + j * m : n + (j + 1) * m, j * p : (j + 1) * p] += D.T
+            self.stacked_out = out
+        # the largest column sum of |operator|: with operands below M, every partial sum
+        # of the products is below M times this (the overflow bound of _propagate)
+        columns = [self.stacked] if C is None else [self.stacked, self.stacked_out]
+        self.reach = max(float(np.abs(c).sum(axis=0).max(initial=0.0)) for c in columns)
+        self.nbytes = self.stacked.nbytes * (1 if C is None else 1 + C.shape[0] / n)
+
+
+#: Recently built operators, keyed by the bytes of their matrices (least recently used
+#: dropped first); operators above _CACHE_ENTRY_BYTES are not kept.
+_CACHE: OrderedDict = OrderedDict()
+_CACHE_ENTRIES = 32
+_CACHE_ENTRY_BYTES = 4 * 2**20
+_CACHE_LOCK = threading.Lock()
+
+
+def _operators(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
+    """The cached :class:`_Operators` of these matrices (built on a miss)."""
+    key = (
+        Phi_hi.shape,
+        Gamma.shape,
+        L,
+        Phi_hi.tobytes(),
+        Phi_lo.tobytes(),
+        Gamma.tobytes(),
+        None if C is None else (C.shape, C.tobytes(), D.tobytes()),
+    )
+    with _CACHE_LOCK:
+        found = _CACHE.get(key)
+        if found is not None:
+            _CACHE.move_to_end(key)
+            return found
+    built = _Operators(Phi_hi, Phi_lo, Gamma, L, C, D)
+    if built.nbytes <= _CACHE_ENTRY_BYTES:
+        with _CACHE_LOCK:
+            _CACHE[key] = built
+            while len(_CACHE) > _CACHE_ENTRIES:
+                _CACHE.popitem(last=False)
+    return built
+
+
+def _chunk_rows(blocks: int, width: int) -> int:
+    """Blocks per chunk: the chunk's operand and results (``width`` doubles a block) stay
+    within :data:`_CHUNK_BYTES`."""
+    return max(1, min(blocks, _CHUNK_BYTES // (8 * width)))
+
+
 def propagate(
     Phi: np.ndarray,
     Gamma: np.ndarray,
@@ -243,7 +349,7 @@ def propagate(
     observe : callable, optional
         ``observe(states, first, stop)`` is called once rows ``first:stop`` of the result
         are final, chunk by chunk in time order (every row exactly once), while they are
-        still in the cache: :func:`mrff.simulate.simulate` computes its outputs there.
+        still in the cache.
 
     Returns
     -------
@@ -266,7 +372,62 @@ def propagate(
             observe(states, 0, 1)
         return states
     L = _block_length(n, m, K) if block is None else max(2, min(int(block), K))
-    return _propagate(Phi, np.zeros_like(Phi), Gamma, u, x0, L, observe)
+    Phi = np.asarray(Phi, dtype=float)
+    return _propagate(Phi, np.zeros_like(Phi), np.asarray(Gamma, dtype=float), u, x0, L, observe)
+
+
+def propagate_observed(
+    Phi: np.ndarray,
+    Gamma: np.ndarray,
+    C: np.ndarray,
+    D: np.ndarray,
+    u: np.ndarray,
+    x0: np.ndarray,
+    u_end: np.ndarray,
+    *,
+    block: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """States and outputs of ``x[k+1] = Phi x[k] + Gamma u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+    The outputs come from the same chunk-sized operands as the states (one extra product
+    with ``C [Phi^j | toeplitz_j]`` per chunk, ``D`` folded in), so no pass over the
+    states is needed for them.
+
+    Parameters
+    ----------
+    Phi, Gamma : ndarray of shapes (n, n), (n, m)
+    C, D : ndarray of shapes (p, n), (p, m)
+    u : ndarray of shape (K, m)
+    x0 : ndarray of shape (n,)
+    u_end : ndarray of shape (m,)
+        The input at ``k = K`` (after the last hold), for ``y[K]``.
+    block : int, optional
+        Block length ``L``; chosen from the sizes by default.
+
+    Returns
+    -------
+    states : ndarray of shape (K + 1, n)
+    outputs : ndarray of shape (K + 1, p)
+    finite : bool
+        True when every state and output is finite for sure (a cheap per-chunk sum
+        check); False when one may not be, for the caller's exact check.
+
+    Notes
+    -----
+    The same error as :func:`propagate` for the states; an output row differs from
+    ``C x[k] + D u[k]`` of the returned states by a few roundings of ``|C| |x| + |D| |u|``.
+    """
+    n, m = Gamma.shape
+    K = u.shape[0]
+    if K == 0:
+        states = x0[None, :].astype(float)
+        outputs = states @ C.T + u_end[None, :] @ D.T
+        return states, outputs, bool(np.isfinite(states).all() and np.isfinite(outputs).all())
+    L = _block_length(n, m, K) if block is None else max(2, min(int(block), K))
+    Phi = np.asarray(Phi, dtype=float)
+    return _propagate(
+        Phi, np.zeros_like(Phi), np.asarray(Gamma, dtype=float), u, x0, L, output=(C, D, u_end)
+    )
 
 
 def _propagate(
@@ -277,70 +438,145 @@ def _propagate(
     x0: np.ndarray,
     L: int,
     observe=None,
-) -> np.ndarray:
-    """:func:`propagate` with ``Phi = Phi_hi + Phi_lo`` given in double-double."""
-    n, m = Gamma.shape
+    output=None,
+):
+    """:func:`propagate` with ``Phi = Phi_hi + Phi_lo`` given in double-double; with
+    ``output = (C, D, u_end)`` :func:`propagate_observed`.
+
+    The samples are taken in segments of :data:`_SEGMENT_SAMPLES` (a multiple of ``L``),
+    each started from the last state of the one before: the temporaries (the block
+    boundaries, their forced parts) stay the size of a segment, reused from one to the
+    next, so the time per sample does not grow with ``K``.
+    """
+    n = Gamma.shape[0]
     K = u.shape[0]
     L = max(1, min(L, K))
-    blocks, rest = divmod(K, L)  # whole blocks, and the samples of a last partial one
     u = np.ascontiguousarray(u, dtype=float)
-    U = u[: blocks * L].reshape(blocks, L * m)  # row b: u[bL], ..., u[bL + L - 1] (a view)
+    x = np.asarray(x0, dtype=float)
+    C, D, u_end = output if output is not None else (None, None, None)
+    ops = _operators(Phi_hi, Phi_lo, Gamma, L, C, D)
+    states = np.empty((K + 1, n))
+    outputs = None if output is None else np.empty((K + 1, C.shape[0]))
+    segment = max(1, _SEGMENT_SAMPLES // L) * L
+    finite = True
+    for first in range(0, K, segment):
+        stop = min(first + segment, K)
+        x, bounded = _segment(ops, u, x, states, outputs, first, stop, K, observe, u_end)
+        finite = finite and bounded
+    if output is None:
+        return states
+    return states, outputs, finite
 
-    # powers[j] = Phi^j (correctly rounded) for j = 0..L; responses[j] = Phi^j Gamma
-    powers, powers_lo = _dd_powers(Phi_hi, Phi_lo, L)
-    responses = powers[:L] @ Gamma
 
-    # block boundaries: x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i]
-    to_boundary = responses[::-1].transpose(1, 0, 2).reshape(n, L * m)
-    forced = U @ to_boundary.T  # (blocks, n): 1/L of the result
-    Phi_L, Phi_L_lo = powers[L], powers_lo[L]
+def _segment(
+    ops: _Operators, u, x0, states, outputs, first: int, stop: int, K: int, observe, u_end
+):
+    """Rows ``first:stop`` of ``states`` (and ``outputs``) from ``x[first] = x0``, and row
+    ``K`` when ``stop == K``; returns ``x[stop]`` and whether the overflow bound holds."""
+    Gamma, L = ops.Gamma, ops.L
+    n, m = Gamma.shape
+    count = stop - first
+    blocks, rest = divmod(count, L)  # whole blocks, and the samples of a last partial one
+    U = u[first : first + blocks * L].reshape(blocks, L * m)  # row b: u[bL..bL+L-1], a view
+
+    # pass 1, chunk by chunk: the forced part of every block boundary,
+    # x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i], and, for the overflow
+    # bound, the input's range while the chunk is in the cache
+    forced = np.empty((blocks, n))
+    ranges = []
+    step = _chunk_rows(blocks, L * m + n)
+    for row in range(0, blocks, step):
+        part = U[row : row + step]
+        np.matmul(part, ops.to_boundary_T, out=forced[row : row + step])
+        if outputs is not None:
+            ranges += [part.max(), -part.min()]
+    # the boundaries x[bL]: a short loop, or for many blocks the same recursion again on
+    # (Phi^L, I, forced), so no Python loop is longer than a few dozen steps
     if blocks > _LOOP_LIMIT:
-        # the boundary recursion has the same form (Phi^L, I, forced): recurse on it, so
-        # no Python loop is longer than a few hundred steps
-        boundary = _propagate(Phi_L, Phi_L_lo, np.eye(n), forced, x0, L)
+        boundary = _propagate(ops.Phi_L, ops.Phi_L_lo, _eye(n), forced, x0, L)
     else:
         boundary = np.empty((blocks + 1, n))
         boundary[0] = x0
+        Phi_L, Phi_L_lo = ops.Phi_L, ops.Phi_L_lo
         for b in range(blocks):
             x = boundary[b]
             boundary[b + 1] = Phi_L @ x + (Phi_L_lo @ x + forced[b])
 
-    # in-block states: x[bL + j] = Phi^j x[bL] + sum_{i<j} Phi^(j-1-i) Gamma u[bL+i],
-    # written chunk by chunk into the result: (boundary @ free^T) in place, plus the
-    # forced part through a chunk-sized scratch buffer that stays in the cache
-    toeplitz = np.zeros((L, n, L, m))
-    for j in range(1, L):
-        toeplitz[j, :, :j, :] = responses[j - 1 :: -1].transpose(1, 0, 2)
-    free_T = powers[:L].reshape(L * n, n).T
-    toeplitz_T = toeplitz.reshape(L * n, L * m).T
-    states = np.empty((K + 1, n))
-    inside = states[: blocks * L].reshape(blocks, L * n)
-    # one product per chunk, [x[bL] | u[bL..bL+L-1]] @ [free; toeplitz]^T, written straight
-    # into the result: the operands are joined in a chunk-sized buffer (in the cache), so
-    # no thin (k = n) product and no second pass over the result
-    stacked = np.concatenate([free_T, toeplitz_T], axis=0)  # (n + L m, L n)
-    rows = max(1, min(blocks, _CHUNK_BYTES // (8 * L * (n + m))))
+    # pass 2, the in-block rows chunk by chunk: [x[bL] | u[bL..bL+L-1]] joined in a
+    # chunk-sized buffer (in the cache), one product straight into the states (and one
+    # into the outputs): no thin (k = n) product, no temporary of the result's size
+    inside = states[first : first + blocks * L].reshape(blocks, L * n)
+    width = n + L * m + L * n
+    if outputs is not None:
+        p = outputs.shape[1]
+        outside = outputs[first : first + blocks * L].reshape(blocks, L * p)
+        width += L * p
+    rows = _chunk_rows(blocks, width)
     joined = np.empty((rows, n + L * m))
-    for first in range(0, blocks, rows):
-        stop = min(first + rows, blocks)
-        operand = joined[: stop - first]
-        operand[:, :n] = boundary[first:stop]
-        operand[:, n:] = U[first:stop]
-        np.matmul(operand, stacked, out=inside[first:stop])
+    for row in range(0, blocks, rows):
+        end = min(row + rows, blocks)
+        operand = joined[: end - row]
+        operand[:, :n] = boundary[row:end]
+        operand[:, n:] = U[row:end]
+        np.matmul(operand, ops.stacked, out=inside[row:end])
+        if outputs is not None:
+            np.matmul(operand, ops.stacked_out, out=outside[row:end])
         if observe is not None:
-            observe(states, first * L, stop * L)
+            observe(states, first + row * L, first + end * L)
+    # no overflow in the blocks: every partial sum of a product is at most the largest
+    # operand entry times the largest column sum of |[Phi^j | toeplitz_j]| (and of the
+    # output columns), so that bound below the float range means every state and output
+    # written there is finite (NaN anywhere fails the comparison)
+    bounded = True
+    if outputs is not None and blocks:
+        ranges += [boundary.max(), -boundary.min()]
+        bounded = bool(np.max(ranges) * ops.reach <= _NO_OVERFLOW)
+    start = first + blocks * L
     if rest:  # the last, partial block: the same products with its inputs padded by zeros
         padded = np.zeros((1, L * m))
-        padded[0, : rest * m] = u[blocks * L :].reshape(-1)
-        tail = boundary[-1:] @ free_T + padded @ toeplitz_T
-        states[blocks * L : K] = tail.reshape(L, n)[:rest]
-        last = states[K - 1]
-        states[K] = Phi_hi @ last + (Phi_lo @ last + Gamma @ u[K - 1])
+        padded[0, : rest * m] = u[start:stop].reshape(-1)
+        tail = boundary[-1:] @ ops.free_T + padded @ ops.toeplitz_T
+        states[start:stop] = tail.reshape(L, n)[:rest]
+        last = states[stop - 1]
+        end_state = ops.Phi_hi @ last + (ops.Phi_lo @ last + Gamma @ u[stop - 1])
     else:
-        states[K] = boundary[-1]
+        end_state = boundary[-1]
+    if stop < K:  # row stop is the next segment's first row (segments are whole blocks)
+        return end_state, bounded
+    states[K] = end_state
     if observe is not None:
-        observe(states, blocks * L, K + 1)
-    return states
+        observe(states, start, K + 1)
+    if outputs is not None:
+        # the rows after the whole blocks: y = C x + D u (the input at K is u_end)
+        C, D = ops.C, ops.D
+        tail_outputs = np.matmul(states[start:], C.T, out=outputs[start:])
+        if ops.feedthrough:
+            tail_outputs[: K - start] += u[start:] @ D.T
+            tail_outputs[K - start] += u_end @ D.T
+        bounded = (
+            bounded
+            and bool(np.isfinite(states[start:]).all())
+            and bool(np.isfinite(tail_outputs).all())
+        )
+    return end_state, bounded
+
+
+def _eye(n: int) -> np.ndarray:
+    """The identity as the nested recursion's ``Gamma`` (one per size, read-only)."""
+    eye = _EYES.get(n)
+    if eye is None:
+        eye = _EYES[n] = np.eye(n)
+        eye.setflags(write=False)
+    return eye
+
+
+_EYES: dict[int, np.ndarray] = {}
+
+#: Samples per segment of :func:`_propagate` (the temporaries are ~1/L of a segment).
+_SEGMENT_SAMPLES = 2**18
+
+#: A partial sum below this magnitude cannot overflow in a product of a few thousand terms.
+_NO_OVERFLOW = 2.0**1000
 
 
 def propagate_sequential(
