@@ -431,8 +431,13 @@ _TIMES_CHUNK = 32768
 def _sample_times(count: int, t_start: float, T_u: float) -> np.ndarray:
     """``t_start + k T_u`` for ``k = 0..count-1``, rounded as ``float(k) * T_u + t_start``,
     written once, chunk by chunk (no full-size temporary, no second pass)."""
+    if count <= _TIMES_CHUNK:
+        times = np.arange(count, dtype=float)
+        times *= T_u
+        times += t_start
+        return times
     times = np.empty(count)
-    step = min(count, _TIMES_CHUNK)
+    step = _TIMES_CHUNK
     counting = np.arange(step, dtype=float)
     for first in range(0, count, step):
         part = times[first : first + step]

@@ -34,9 +34,6 @@ import numpy as np
 
 __all__ = ["one_blas_thread", "propagate", "propagate_observed", "propagate_sequential"]
 
-#: Longest loop over block boundaries; longer ones are cut into blocks again.
-_LOOP_LIMIT = 32
-
 #: Bits of each factor that the slices of :func:`_slices` capture in total: what is left,
 #: and the slice products below it, are ``<= 2^-72`` of the largest entries (``1e-6 eps``).
 _CAPTURED_BITS = 72
@@ -111,12 +108,13 @@ def one_blas_thread() -> _OneBlasThread:
     return _OneBlasThread()
 
 
-def _block_length(n: int, m: int, K: int) -> int:
-    # the in-block product costs K L n m flops and the boundary loop K / L Python steps;
-    # L = 16 balances them for the sizes here (measured on the stage: 16 beats 8 and 32 by
-    # 10-25 %), smaller for big systems
-    length = 16 if n * m <= 1024 else 8
-    return max(1, min(length, K))
+def _block_length(n: int, m: int) -> int:
+    # the in-block product costs about n (n + L m) multiply-adds per sample and the nested
+    # boundary recursion (every level about as costly per row) 1 / L of the samples
+    return _BLOCK if n * m <= 1024 else 8
+
+
+_BLOCK = 16
 
 
 # ---- error-free products (double-double powers) --------------------------------------------
@@ -226,7 +224,8 @@ class _Operators:
     """What the block recursion needs for one ``(Phi_hi + Phi_lo, Gamma, L)`` and, for
     :func:`propagate_observed`, one ``(C, D)``: built once per plant and period and kept
     in a small cache (:func:`_operators`), since the double-double powers alone cost
-    about a millisecond."""
+    about a millisecond. :meth:`nested` holds those of the boundary recursion
+    ``(Phi^L, I)``, built at its first use."""
 
     __slots__ = (
         "C",
@@ -235,8 +234,7 @@ class _Operators:
         "L",
         "Phi_L",
         "Phi_L_lo",
-        "Phi_hi",
-        "Phi_lo",
+        "_nested",
         "feedthrough",
         "free_T",
         "nbytes",
@@ -249,8 +247,7 @@ class _Operators:
 
     def __init__(self, Phi_hi, Phi_lo, Gamma, L, C=None, D=None):
         n, m = Gamma.shape
-        # copies: the cache outlives the caller's arrays, which may change
-        self.Phi_hi, self.Phi_lo, self.Gamma, self.L = Phi_hi.copy(), Phi_lo.copy(), Gamma.copy(), L
+        self.L, self.Gamma = L, Gamma.copy()  # a copy: the cache outlives the caller's
         # powers[j] = Phi^j (correctly rounded) for j = 0..L; responses[j] = Phi^j Gamma
         powers, powers_lo = _dd_powers(Phi_hi, Phi_lo, L)
         responses = powers[:L] @ Gamma
@@ -274,7 +271,7 @@ class _Operators:
         self.feedthrough = D is not None and bool(np.any(D))
         if C is not None:
             # outputs y[bL + j] = C x[bL + j] + D u[bL + j] from the same operand: the
-            # columns C [Phi^j | toeplitz_j], plus D at input j (skipped when D = 0)
+            # columns C [Phi^j | toeplitz_j], plus D at input j (none when D = 0)
             p = C.shape[0]
             out = (self.stacked.reshape(n + L * m, L, n) @ C.T).reshape(n + L * m, L * p)
             if self.feedthrough:
@@ -282,10 +279,25 @@ class _Operators:
                     out[n + j * m : n + (j + 1) * m, j * p : (j + 1) * p] += D.T
             self.stacked_out = out
         # the largest column sum of |operator|: with operands below M, every partial sum
-        # of the products is below M times this (the overflow bound of _propagate)
+        # of the products is below M times this (the overflow bound of _segment)
         columns = [self.stacked] if C is None else [self.stacked, self.stacked_out]
         self.reach = max(float(np.abs(c).sum(axis=0).max(initial=0.0)) for c in columns)
-        self.nbytes = self.stacked.nbytes * (1 if C is None else 1 + C.shape[0] / n)
+        self.nbytes = sum(c.nbytes for c in columns)
+        self._nested = None
+
+    def nested(self) -> _Operators:
+        """The operators of the boundary recursion ``x[(b+1)L] = Phi^L x[bL] + forced``."""
+        if self._nested is None:  # two threads may both build it: the same result
+            n = self.Gamma.shape[0]
+            self._nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), self.L)
+        return self._nested
+
+
+def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
+    # powers past the float range (an unstable plant, a deep level) are only used where
+    # the states overflow too: they are built without warnings
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _Operators(Phi_hi, Phi_lo, Gamma, L, C, D)
 
 
 #: Recently built operators, keyed by the bytes of their matrices (least recently used
@@ -296,14 +308,13 @@ _CACHE_ENTRY_BYTES = 4 * 2**20
 _CACHE_LOCK = threading.Lock()
 
 
-def _operators(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
-    """The cached :class:`_Operators` of these matrices (built on a miss)."""
+def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
+    """The cached :class:`_Operators` of ``(Phi, Gamma, L, C, D)`` (built on a miss)."""
     key = (
-        Phi_hi.shape,
+        Phi.shape,
         Gamma.shape,
         L,
-        Phi_hi.tobytes(),
-        Phi_lo.tobytes(),
+        Phi.tobytes(),
         Gamma.tobytes(),
         None if C is None else (C.shape, C.tobytes(), D.tobytes()),
     )
@@ -312,7 +323,7 @@ def _operators(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
         if found is not None:
             _CACHE.move_to_end(key)
             return found
-    built = _Operators(Phi_hi, Phi_lo, Gamma, L, C, D)
+    built = _build(Phi, np.zeros_like(Phi), Gamma, L, C, D)
     if built.nbytes <= _CACHE_ENTRY_BYTES:
         with _CACHE_LOCK:
             _CACHE[key] = built
@@ -371,9 +382,9 @@ def propagate(
         if observe is not None:
             observe(states, 0, 1)
         return states
-    L = _block_length(n, m, K) if block is None else max(2, min(int(block), K))
-    Phi = np.asarray(Phi, dtype=float)
-    return _propagate(Phi, np.zeros_like(Phi), np.asarray(Gamma, dtype=float), u, x0, L, observe)
+    L = _block_length(n, m) if block is None else max(2, min(int(block), K))
+    ops = _operators(np.asarray(Phi, dtype=float), np.asarray(Gamma, dtype=float), L)
+    return _propagate(ops, u, x0, observe)
 
 
 def propagate_observed(
@@ -423,60 +434,55 @@ def propagate_observed(
         states = x0[None, :].astype(float)
         outputs = states @ C.T + u_end[None, :] @ D.T
         return states, outputs, bool(np.isfinite(states).all() and np.isfinite(outputs).all())
-    L = _block_length(n, m, K) if block is None else max(2, min(int(block), K))
-    Phi = np.asarray(Phi, dtype=float)
-    return _propagate(
-        Phi, np.zeros_like(Phi), np.asarray(Gamma, dtype=float), u, x0, L, output=(C, D, u_end)
-    )
+    L = _block_length(n, m) if block is None else max(2, min(int(block), K))
+    Phi, Gamma = np.asarray(Phi, dtype=float), np.asarray(Gamma, dtype=float)
+    C, D = np.asarray(C, dtype=float), np.asarray(D, dtype=float)
+    ops = _operators(Phi, Gamma, L, C, D)
+    return _propagate(ops, u, x0, output=np.asarray(u_end, dtype=float))
 
 
-def _propagate(
-    Phi_hi: np.ndarray,
-    Phi_lo: np.ndarray,
-    Gamma: np.ndarray,
-    u: np.ndarray,
-    x0: np.ndarray,
-    L: int,
-    observe=None,
-    output=None,
-):
-    """:func:`propagate` with ``Phi = Phi_hi + Phi_lo`` given in double-double; with
-    ``output = (C, D, u_end)`` :func:`propagate_observed`.
+def _propagate(ops: _Operators, u: np.ndarray, x0: np.ndarray, observe=None, output=None):
+    """:func:`propagate` with the operators of ``(Phi, Gamma, L)``; with ``output`` (the
+    input after the end) :func:`propagate_observed`.
 
     The samples are taken in segments of :data:`_SEGMENT_SAMPLES` (a multiple of ``L``),
     each started from the last state of the one before: the temporaries (the block
     boundaries, their forced parts) stay the size of a segment, reused from one to the
     next, so the time per sample does not grow with ``K``.
     """
-    n = Gamma.shape[0]
+    n = ops.Gamma.shape[0]
     K = u.shape[0]
-    L = max(1, min(L, K))
     u = np.ascontiguousarray(u, dtype=float)
     x = np.asarray(x0, dtype=float)
-    C, D, u_end = output if output is not None else (None, None, None)
-    ops = _operators(Phi_hi, Phi_lo, Gamma, L, C, D)
     states = np.empty((K + 1, n))
-    outputs = None if output is None else np.empty((K + 1, C.shape[0]))
-    segment = max(1, _SEGMENT_SAMPLES // L) * L
+    outputs = None if output is None else np.empty((K + 1, ops.C.shape[0]))
+    segment = max(1, _SEGMENT_SAMPLES // ops.L) * ops.L
+    # a short run is checked for overflow exactly at the end (cheaper than the bound)
+    bound = output is not None and K > _EXACT_CHECK_SAMPLES
     finite = True
     for first in range(0, K, segment):
         stop = min(first + segment, K)
-        x, bounded = _segment(ops, u, x, states, outputs, first, stop, K, observe, u_end)
+        x, bounded = _segment(ops, u, x, states, outputs, first, stop, observe, output, bound)
         finite = finite and bounded
     if output is None:
         return states
+    if not bound:
+        finite = bool(np.isfinite(states).all() and np.isfinite(outputs).all())
     return states, outputs, finite
 
 
 def _segment(
-    ops: _Operators, u, x0, states, outputs, first: int, stop: int, K: int, observe, u_end
+    ops: _Operators, u, x0, states, outputs, first: int, stop: int, observe, u_end, bound=False
 ):
-    """Rows ``first:stop`` of ``states`` (and ``outputs``) from ``x[first] = x0``, and row
-    ``K`` when ``stop == K``; returns ``x[stop]`` and whether the overflow bound holds."""
-    Gamma, L = ops.Gamma, ops.L
-    n, m = Gamma.shape
-    count = stop - first
-    blocks, rest = divmod(count, L)  # whole blocks, and the samples of a last partial one
+    """Rows ``first:stop`` of ``states`` (and ``outputs``) from ``x[first] = x0``, and the
+    last row when ``stop == K``; returns ``x[stop]`` and, with ``bound``, whether the
+    overflow bound holds (True otherwise)."""
+    L, K = ops.L, u.shape[0]
+    n, m = ops.Gamma.shape
+    blocks = (stop - first) // L  # whole blocks (a last partial one: _last_rows)
+    observed = outputs is not None
+    if not blocks:  # fewer than L samples: one product from x0
+        return _last_rows(ops, u, x0[None, :], states, outputs, first, observe, u_end, bound)
     U = u[first : first + blocks * L].reshape(blocks, L * m)  # row b: u[bL..bL+L-1], a view
 
     # pass 1, chunk by chunk: the forced part of every block boundary,
@@ -488,26 +494,18 @@ def _segment(
     for row in range(0, blocks, step):
         part = U[row : row + step]
         np.matmul(part, ops.to_boundary_T, out=forced[row : row + step])
-        if outputs is not None:
+        if bound:
             ranges += [part.max(), -part.min()]
-    # the boundaries x[bL]: a short loop, or for many blocks the same recursion again on
-    # (Phi^L, I, forced), so no Python loop is longer than a few dozen steps
-    if blocks > _LOOP_LIMIT:
-        boundary = _propagate(ops.Phi_L, ops.Phi_L_lo, _eye(n), forced, x0, L)
-    else:
-        boundary = np.empty((blocks + 1, n))
-        boundary[0] = x0
-        Phi_L, Phi_L_lo = ops.Phi_L, ops.Phi_L_lo
-        for b in range(blocks):
-            x = boundary[b]
-            boundary[b + 1] = Phi_L @ x + (Phi_L_lo @ x + forced[b])
+    # the boundaries x[bL] are the same recursion again, on (Phi^L, I, forced), down to
+    # fewer than L of them (one product from x0): no Python loop over samples at all
+    boundary = _propagate(ops.nested(), forced, x0)
 
     # pass 2, the in-block rows chunk by chunk: [x[bL] | u[bL..bL+L-1]] joined in a
     # chunk-sized buffer (in the cache), one product straight into the states (and one
     # into the outputs): no thin (k = n) product, no temporary of the result's size
     inside = states[first : first + blocks * L].reshape(blocks, L * n)
     width = n + L * m + L * n
-    if outputs is not None:
+    if observed:
         p = outputs.shape[1]
         outside = outputs[first : first + blocks * L].reshape(blocks, L * p)
         width += L * p
@@ -519,7 +517,7 @@ def _segment(
         operand[:, :n] = boundary[row:end]
         operand[:, n:] = U[row:end]
         np.matmul(operand, ops.stacked, out=inside[row:end])
-        if outputs is not None:
+        if observed:
             np.matmul(operand, ops.stacked_out, out=outside[row:end])
         if observe is not None:
             observe(states, first + row * L, first + end * L)
@@ -528,49 +526,49 @@ def _segment(
     # output columns), so that bound below the float range means every state and output
     # written there is finite (NaN anywhere fails the comparison)
     bounded = True
-    if outputs is not None and blocks:
+    if bound:
         ranges += [boundary.max(), -boundary.min()]
-        bounded = bool(np.max(ranges) * ops.reach <= _NO_OVERFLOW)
-    start = first + blocks * L
-    if rest:  # the last, partial block: the same products with its inputs padded by zeros
-        padded = np.zeros((1, L * m))
-        padded[0, : rest * m] = u[start:stop].reshape(-1)
-        tail = boundary[-1:] @ ops.free_T + padded @ ops.toeplitz_T
-        states[start:stop] = tail.reshape(L, n)[:rest]
-        last = states[stop - 1]
-        end_state = ops.Phi_hi @ last + (ops.Phi_lo @ last + Gamma @ u[stop - 1])
-    else:
-        end_state = boundary[-1]
+        bounded = all(value * ops.reach <= _NO_OVERFLOW for value in ranges)
     if stop < K:  # row stop is the next segment's first row (segments are whole blocks)
-        return end_state, bounded
-    states[K] = end_state
+        return boundary[-1], bounded
+    start = first + blocks * L
+    end_state, tail_bounded = _last_rows(
+        ops, u, boundary[-1:], states, outputs, start, observe, u_end, bound
+    )
+    return end_state, bounded and tail_bounded
+
+
+def _last_rows(ops: _Operators, u, x, states, outputs, start: int, observe, u_end, bound):
+    """Rows ``start..K`` (fewer than ``L`` samples and the last row) from ``x[start] = x``
+    (shape ``(1, n)``): the in-block products cut to those rows and inputs."""
+    K = u.shape[0]
+    n, m = ops.Gamma.shape
+    rest = K - start
+    if rest:
+        tail = (
+            x @ ops.free_T[:, : (rest + 1) * n]
+            + u[start:].reshape(1, rest * m) @ ops.toeplitz_T[: rest * m, : (rest + 1) * n]
+        )
+        states[start:] = tail.reshape(rest + 1, n)
+    else:
+        states[K] = x[0]
     if observe is not None:
         observe(states, start, K + 1)
+    bounded = True
     if outputs is not None:
-        # the rows after the whole blocks: y = C x + D u (the input at K is u_end)
-        C, D = ops.C, ops.D
-        tail_outputs = np.matmul(states[start:], C.T, out=outputs[start:])
+        # y = C x + D u on those rows (the input at K is u_end, the after-end rule)
+        tail_outputs = np.matmul(states[start:], ops.C.T, out=outputs[start:])
         if ops.feedthrough:
-            tail_outputs[: K - start] += u[start:] @ D.T
-            tail_outputs[K - start] += u_end @ D.T
-        bounded = (
-            bounded
-            and bool(np.isfinite(states[start:]).all())
-            and bool(np.isfinite(tail_outputs).all())
-        )
-    return end_state, bounded
+            tail_outputs[:rest] += u[start:] @ ops.D.T
+            tail_outputs[rest] += u_end @ ops.D.T
+        if bound:
+            bounded = bool(np.isfinite(states[start:]).all() and np.isfinite(tail_outputs).all())
+    return states[K], bounded
 
 
-def _eye(n: int) -> np.ndarray:
-    """The identity as the nested recursion's ``Gamma`` (one per size, read-only)."""
-    eye = _EYES.get(n)
-    if eye is None:
-        eye = _EYES[n] = np.eye(n)
-        eye.setflags(write=False)
-    return eye
-
-
-_EYES: dict[int, np.ndarray] = {}
+#: Runs of at most this many samples are checked for overflow exactly, longer ones by the
+#: bound of :func:`_segment` (a few reductions per chunk instead of a pass over the result).
+_EXACT_CHECK_SAMPLES = 2**14
 
 #: Samples per segment of :func:`_propagate` (the temporaries are ~1/L of a segment).
 _SEGMENT_SAMPLES = 2**18
