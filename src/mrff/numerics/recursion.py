@@ -41,7 +41,7 @@ _CAPTURED_BITS = 72
 
 #: Rows of the in-block product computed at a time: the chunk's operands and result stay
 #: in the L2 cache (a few hundred KB), so every output byte is written once, in place.
-_CHUNK_BYTES = 256 * 1024
+_CHUNK_BYTES = 512 * 1024
 
 
 # ---- BLAS threads ----------------------------------------------------------------------------
@@ -237,7 +237,9 @@ class _Operators:
         "_nested",
         "feedthrough",
         "free_T",
+        "half",
         "nbytes",
+        "pieces",
         "reach",
         "stacked",
         "stacked_out",
@@ -282,8 +284,26 @@ class _Operators:
         # of the products is below M times this (the overflow bound of _segment)
         columns = [self.stacked] if C is None else [self.stacked, self.stacked_out]
         self.reach = max(float(np.abs(c).sum(axis=0).max(initial=0.0)) for c in columns)
-        self.nbytes = sum(c.nbytes for c in columns)
+        # the rows j < H of a block need only u[bL..bL+H-1] (the Toeplitz part is block
+        # lower triangular): the first half's products skip the zero rows, a fifth fewer
+        # multiply-adds than one product over the whole block
+        self.half = L // 2 if L >= 4 else 0
+        widths = (n,) if C is None else (n, C.shape[0])
+        self.pieces = [self._pieces(c, w) for c, w in zip(columns, widths, strict=True)]
+        self.nbytes = 2 * sum(c.nbytes for c in columns)
         self._nested = None
+
+    def _pieces(self, operator: np.ndarray, width: int) -> list[tuple[int, slice, np.ndarray]]:
+        """``(operand columns, result columns, operator)`` of the products of one block."""
+        H, n, m = self.half, *self.Gamma.shape
+        if not H:
+            return [(operator.shape[0], slice(None), operator)]
+        first = np.ascontiguousarray(operator[: n + H * m, : H * width])
+        second = np.ascontiguousarray(operator[:, H * width :])
+        return [
+            (n + H * m, slice(0, H * width), first),
+            (operator.shape[0], slice(H * width, None), second),
+        ]
 
     def nested(self) -> _Operators:
         """The operators of the boundary recursion ``x[(b+1)L] = Phi^L x[bL] + forced``."""
@@ -487,15 +507,16 @@ def _segment(
 
     # pass 1, chunk by chunk: the forced part of every block boundary,
     # x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i], and, for the overflow
-    # bound, the input's range while the chunk is in the cache
+    # bound, the inputs' sum of squares while the chunk is in the cache
     forced = np.empty((blocks, n))
     ranges = []
     step = _chunk_rows(blocks, L * m + n)
     for row in range(0, blocks, step):
         part = U[row : row + step]
         np.matmul(part, ops.to_boundary_T, out=forced[row : row + step])
-        if bound:
-            ranges += [part.max(), -part.min()]
+        if bound:  # |u| <= sqrt(sum u^2): one BLAS product on data in the cache
+            flat = part.reshape(-1)
+            ranges.append(flat @ flat)
     # the boundaries x[bL] are the same recursion again, on (Phi^L, I, forced), down to
     # fewer than L of them (one product from x0): no Python loop over samples at all
     boundary = _propagate(ops.nested(), forced, x0)
@@ -516,19 +537,23 @@ def _segment(
         operand = joined[: end - row]
         operand[:, :n] = boundary[row:end]
         operand[:, n:] = U[row:end]
-        np.matmul(operand, ops.stacked, out=inside[row:end])
+        for columns, where, operator in ops.pieces[0]:
+            np.matmul(operand[:, :columns], operator, out=inside[row:end, where])
         if observed:
-            np.matmul(operand, ops.stacked_out, out=outside[row:end])
+            for columns, where, operator in ops.pieces[1]:
+                np.matmul(operand[:, :columns], operator, out=outside[row:end, where])
         if observe is not None:
             observe(states, first + row * L, first + end * L)
     # no overflow in the blocks: every partial sum of a product is at most the largest
-    # operand entry times the largest column sum of |[Phi^j | toeplitz_j]| (and of the
-    # output columns), so that bound below the float range means every state and output
-    # written there is finite (NaN anywhere fails the comparison)
+    # operand entry (at most the root of a chunk's sum of squares) times the largest column
+    # sum of |[Phi^j | toeplitz_j]| (and of the output columns), so that bound below the
+    # float range means every state and output written there is finite (NaN or an
+    # overflowing sum of squares fail the comparison: the caller's exact check runs)
     bounded = True
     if bound:
-        ranges += [boundary.max(), -boundary.min()]
-        bounded = all(value * ops.reach <= _NO_OVERFLOW for value in ranges)
+        flat = boundary.reshape(-1)
+        ranges.append(flat @ flat)
+        bounded = all(math.sqrt(value) * ops.reach <= _NO_OVERFLOW for value in ranges)
     if stop < K:  # row stop is the next segment's first row (segments are whole blocks)
         return boundary[-1], bounded
     start = first + blocks * L
