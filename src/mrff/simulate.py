@@ -437,13 +437,13 @@ def _sample_times(count: int, t_start: float, T_u: float) -> np.ndarray:
         times += t_start
         return times
     times = np.empty(count)
-    step = _TIMES_CHUNK
-    counting = np.arange(step, dtype=float)
-    for first in range(0, count, step):
-        part = times[first : first + step]
-        np.add(counting[: part.size], first, out=part)  # exact: integers below 2^53
-        part *= T_u
+    counting = np.arange(_TIMES_CHUNK, dtype=float)  # k of the chunk: exact integers
+    for first in range(0, count, _TIMES_CHUNK):
+        part = times[first : first + _TIMES_CHUNK]
+        size = part.size
+        np.multiply(counting[:size], T_u, out=part)
         part += t_start
+        counting += _TIMES_CHUNK  # exact below 2^53
     return times
 
 

@@ -116,6 +116,10 @@ def _block_length(n: int, m: int) -> int:
 
 _BLOCK = 16
 
+#: Block length of the nested boundary recursions (their inputs are n-dimensional, so a
+#: shorter block keeps their products as cheap per row as the top level's).
+_NESTED_BLOCK = 8
+
 
 # ---- error-free products (double-double powers) --------------------------------------------
 def _two_sum(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -309,7 +313,7 @@ class _Operators:
         """The operators of the boundary recursion ``x[(b+1)L] = Phi^L x[bL] + forced``."""
         if self._nested is None:  # two threads may both build it: the same result
             n = self.Gamma.shape[0]
-            self._nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), self.L)
+            self._nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), min(self.L, _NESTED_BLOCK))
         return self._nested
 
 
