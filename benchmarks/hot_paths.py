@@ -159,13 +159,34 @@ def _simulate_rows(section: Section, config: Config):
     plant, _, T_u = stage_case()
     sizes = config.pick([10**5, 2 * 10**6, 10**7], [10**3, 2 * 10**4])
     rows, per_sample, ratios, peaks = [], {}, {}, {}
+
+    def timed(function, budget: float = 3.0):
+        # like _timed, but every result is dropped before the next call, as the write
+        # limit's arrays are (_fill_seconds frees each at once): both calls then find the
+        # same memory in the allocator, instead of simulate paying fresh pages (kernel
+        # zeroing) for its results while earlier ones are still held
+        begin = time.perf_counter()
+        result = function()
+        first = time.perf_counter() - begin
+        shapes = [array.shape for array in _result_arrays(result)]
+        del result
+        repeats = int(max(1, min(config.repeats, budget // max(first, 1e-9))))
+        best = first
+        for _ in range(repeats):
+            begin = time.perf_counter()
+            function()
+            best = min(best, time.perf_counter() - begin)
+        # shapes only (no memory): the write limit allocates its own arrays
+        return best, [np.broadcast_to(0.0, shape) for shape in shapes], repeats + 1
+
     for K in sizes:
         values = np.random.default_rng(7).standard_normal((K, 2))
         signal = mrff.FeedforwardSignal.from_array(values, T_u=T_u, samples_per_frame=2)
         del values
         call = lambda s=signal: mrff.simulate(plant, s)  # noqa: E731
-        elapsed, result, runs = _timed(call, config)
-        limit = _fill_seconds(_result_arrays(result), runs)
+        elapsed, shaped, runs = timed(call)
+        limit = _fill_seconds(shaped, runs)
+        del shaped
         peak = _peak_ratio(call, _result_arrays) if K <= 2 * 10**6 else float("nan")
         per_sample[K] = elapsed / K
         ratios[K], peaks[K] = elapsed / limit, peak
@@ -180,10 +201,11 @@ def _simulate_rows(section: Section, config: Config):
                 str(runs),
             ]
         )
-        del result, signal
+        del signal
     section.text(
-        "`mrff.simulate(stage, signal)`, seeded random input; write limit = filling the "
-        "returned times, states and outputs:"
+        "`mrff.simulate(stage, signal)`, seeded random input, each result dropped before the "
+        "next call (as the write limit's arrays are); write limit = filling the returned "
+        "times, states and outputs:"
     )
     section.table(
         ["samples", "simulate", "write limit", "ratio", "per sample", "memory", "runs"], rows
