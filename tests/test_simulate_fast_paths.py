@@ -229,6 +229,21 @@ def test_an_overflow_inside_the_blocks_warns(K):
     assert not np.all(np.isfinite(result.states))
 
 
+@pytest.mark.usefixtures("tiny_pieces")
+def test_an_overflow_at_one_row_inside_a_block_warns_at_its_instant():
+    """Phi = expm(-1000) = 0 exactly: x[k+1] = Gamma u[k], so one huge input overflows one
+    row inside a block while every block boundary and the last rows stay finite; only the
+    bound (not a check of the boundaries or of the end) can see it."""
+    K = 400
+    u = np.ones((K, 1))
+    u[100] = 1e300  # row 101: inside the block of rows 96..111 (L = 16)
+    signal = FeedforwardSignal.from_array(u, T_u=1e-3)
+    with pytest.warns(SimulationOverflowWarning, match=r"t = 0\.101 s"):
+        result = simulate(([[-1e6]], [[1e16]], [[1.0]]), signal)
+    assert np.isinf(result.states[101, 0])
+    assert np.all(np.isfinite(np.delete(result.states[:, 0], 101)))
+
+
 # ---- caches ------------------------------------------------------------------------------------
 def test_cached_operators_give_bitwise_the_same_states():
     rng = np.random.default_rng(4)
@@ -253,6 +268,14 @@ def test_changing_the_matrices_in_place_is_not_hidden_by_the_caches():
     assert np.all(
         np.abs(propagate(Phi, Gamma, u, np.ones(3)) - expected).max(axis=0) <= 64 * EPS * scale
     )
+    # C and D are kept by the operator cache: a change after the call must not leak into
+    # the entry of the old numbers
+    C_before = C.copy()
+    propagate_observed(Phi, Gamma, C, D, u, np.ones(3), u[-1])
+    C *= 3.0  # the array the entry of C_before was built from
+    _, outputs, _ = propagate_observed(Phi, Gamma, C_before, D, u, np.ones(3), u[-1])
+    output_bound = _bounds(expected, u, C, D)[1]
+    assert np.all(np.abs(outputs - expected @ C_before.T).max(axis=0) <= output_bound)
     signal = FeedforwardSignal.from_array(u, T_u=T_U)
     plant = (A, B, C, D)
     simulate(plant, signal)
