@@ -3,8 +3,11 @@
 For an input held on ``[t_k, t_k + T_u)`` the recursion ``x[k+1] = Phi x[k] + Gamma u[k]``
 with ``Phi = expm(A T_u)`` and ``Gamma = int_0^T_u expm(A s) ds B`` (eqs. 22-25) is exact: no
 ODE solver and no discretization error. States between samples come from ``Phi(tau)`` and
-``Gamma(tau)`` at the offset ``tau``. The recursion itself is evaluated block by block (see
-:func:`mrff.numerics.recursion.propagate`), so 10^6 samples take a few tens of milliseconds.
+``Gamma(tau)`` at the offset ``tau``. The recursion itself is evaluated block by block, the
+outputs from the same cache-sized products as the states (see
+:func:`mrff.numerics.recursion.propagate_observed`), so 10^6 samples take a few tens of
+milliseconds; the ZOH matrices and the block operators of a plant are kept for the next
+call.
 
 With an input delay ``tau`` (``input_delay``, by default the signal's own) the plant
 receives ``u(t - tau)``: a zero-order hold on the grid ``t_k + tau``, on which the same

@@ -1,25 +1,39 @@
 """Fast exact evaluation of ``x[k+1] = Phi x[k] + Gamma u[k]`` (block-recursive).
 
 A Python loop over 10^6 samples takes seconds. Here the samples are cut into blocks of
-``L``: a short loop runs over the block boundaries only, and then every state inside every
-block comes from one batched product with the powers ``[Phi^j]`` and the block-Toeplitz
-impulse response ``[Phi^(j-1-i) Gamma]``. No modal diagonalization is used (it would lose
-digits when the eigenvectors are ill-conditioned).
+``L`` and no Python loop runs over samples or blocks:
+
+1. the forced part of every block boundary, ``f_b = sum_i Phi^(L-1-i) Gamma u[bL+i]``,
+   comes from one product per chunk of blocks;
+2. the boundaries ``x[(b+1)L] = Phi^L x[bL] + f_b`` are the same kind of recursion, on
+   ``(Phi^L, I, f)``: it is solved by the same method, nested, until fewer than ``L``
+   boundaries are left, which one product gives from the start state;
+3. every state inside every block, and with :func:`propagate_observed` every output
+   ``C x + D u``, comes from one product per chunk, ``[x[bL] | u[bL..bL+L-1]]`` against
+   the powers ``[Phi^j]`` and the block-Toeplitz impulse response ``[Phi^(j-1-i) Gamma]``
+   (the rows of a block's first half skip the inputs they do not depend on). The chunks
+   are cache-sized and the products write straight into the result.
+
+Runs longer than :data:`_SEGMENT_SAMPLES` are cut into segments, each started from the last
+state of the one before, so the temporaries (``f``, the boundaries) stay small and the time
+per sample does not grow with ``K``. No modal diagonalization is used (it would lose digits
+when the eigenvectors are ill-conditioned). The operators of a ``(Phi, Gamma, L, C, D)``
+are built once and cached (:func:`_operators`).
 
 Why the powers are computed in double-double
 --------------------------------------------
-The boundary recursion ``x[(b+1)L] = Phi^L x[bL] + f_b`` runs over ``K / L`` steps (and,
-nested, over ``K / L^2`` steps with ``Phi^(L^2)``, ...). A ``Phi^L`` formed by ``L``
-rounded products differs from the exact power of the double matrix ``Phi`` by a *fixed*
-``delta ~ L eps``; on an undamped plant (a double integrator, an undamped mode) nothing
-damps that error, so it adds up coherently, ``(K / L) delta ~ K eps``: 1.7e-12 of the
-state after 2x10^5 samples of an undamped 50 Hz mode, where the plain loop, whose
-roundings are independent from step to step, stays at 5e-14 (about ``sqrt(K) eps``).
-So the powers are formed as unevaluated sums ``hi + lo`` of two doubles, with error-free
-matrix products (Ozaki's splitting, :func:`_dd_product`), accurate to ``~2^-72``; the
-boundary steps apply ``hi + lo``, and the states inside a block use ``hi``, the correctly
-rounded power, whose error does not propagate beyond its block. The error is then a few
-``eps`` per level of nesting plus the independent roundings of the steps: no drift.
+The boundary recursion on ``Phi^L`` (and, nested, on ``Phi^(L^2)``, ...) spans the whole
+run. A ``Phi^L`` formed by ``L`` rounded products differs from the exact power of the
+double matrix ``Phi`` by a *fixed* ``delta ~ L eps``; on an undamped plant (a double
+integrator, an undamped mode) nothing damps that error, so it adds up coherently,
+``(K / L) delta ~ K eps``: 1.7e-12 of the state after 2x10^5 samples of an undamped 50 Hz
+mode, where the plain loop, whose roundings are independent from step to step, stays at
+5e-14 (about ``sqrt(K) eps``). So the powers are formed as unevaluated sums ``hi + lo`` of
+two doubles, with error-free matrix products (Ozaki's splitting, :func:`_dd_product`),
+accurate to ``~2^-72``, and each level's ``Phi^L`` is handed to the next in double-double;
+every product uses ``hi``, the correctly rounded power, and a state computed from a
+boundary does not feed any later boundary. The error is then a few ``eps`` per level of
+nesting (plus, over very long runs, a few ``eps`` per segment): no drift.
 """
 
 from __future__ import annotations
@@ -393,11 +407,11 @@ def propagate(
     Notes
     -----
     The result agrees with the recursion evaluated exactly (with the given double
-    ``Phi`` and ``Gamma``) to a few ``eps`` of the state scale per level of nesting, plus
-    independent roundings of at most a few hundred boundary steps; the error does not grow
-    like ``K eps`` on undamped plants (see the module notes). The states inside the blocks
-    are written chunk by chunk straight into the result (:data:`_CHUNK_BYTES`): no
-    temporary of the result's size.
+    ``Phi`` and ``Gamma``) to a few ``eps`` of the state scale per level of nesting (about
+    ``log_L K`` levels), plus a few ``eps`` per segment of :data:`_SEGMENT_SAMPLES`; the
+    error does not grow like ``K eps`` on undamped plants (see the module notes). The
+    states inside the blocks are written chunk by chunk straight into the result
+    (:data:`_CHUNK_BYTES`): no temporary of the result's size.
     """
     n, m = Gamma.shape
     K = u.shape[0]
@@ -444,8 +458,11 @@ def propagate_observed(
     states : ndarray of shape (K + 1, n)
     outputs : ndarray of shape (K + 1, p)
     finite : bool
-        True when every state and output is finite for sure (a cheap per-chunk sum
-        check); False when one may not be, for the caller's exact check.
+        True when every state and output is finite for sure; False when one may not be,
+        for the caller's exact check. Short runs are checked exactly; longer ones by a
+        bound (the largest operand, from sums of squares, times the operators' largest
+        column sum stays far below the float range), which costs one BLAS product per
+        chunk instead of a pass over the result.
 
     Notes
     -----
