@@ -398,7 +398,8 @@ def simulate(
 #: ``(Phi, Gamma)`` of recent ``(A, B, T_u)``, keyed by their bytes: repeated simulations
 #: of one plant skip the matrix exponential.
 _ZOH_CACHE: OrderedDict = OrderedDict()
-_ZOH_CACHE_ENTRIES = 32
+_ZOH_CACHE_ENTRIES = 16
+_ZOH_CACHE_SIZE = 4096  # entries of A and B
 _ZOH_CACHE_LOCK = threading.Lock()
 
 
@@ -419,7 +420,7 @@ def _zoh(A: np.ndarray, B: np.ndarray, T_u: float) -> tuple[np.ndarray, np.ndarr
             "double precision within one hold period; use a shorter T_u"
         )
     found = (read_only(np.ascontiguousarray(Phi)), read_only(np.ascontiguousarray(Gamma)))
-    if A.size + B.size <= 10**5:
+    if A.size + B.size <= _ZOH_CACHE_SIZE:  # small plants, where expm is the main cost
         with _ZOH_CACHE_LOCK:
             _ZOH_CACHE[key] = found
             while len(_ZOH_CACHE) > _ZOH_CACHE_ENTRIES:

@@ -325,10 +325,13 @@ class _Operators:
 
     def nested(self) -> _Operators:
         """The operators of the boundary recursion ``x[(b+1)L] = Phi^L x[bL] + forced``."""
-        if self._nested is None:  # two threads may both build it: the same result
+        nested = self._nested
+        if nested is None:  # two threads may both build it: the same result
             n = self.Gamma.shape[0]
-            self._nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), min(self.L, _NESTED_BLOCK))
-        return self._nested
+            nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), min(self.L, _NESTED_BLOCK))
+            if nested.nbytes <= _CACHE_ENTRY_BYTES:  # kept with its parent when small
+                self._nested = nested
+        return nested
 
 
 def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
@@ -339,10 +342,12 @@ def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
 
 
 #: Recently built operators, keyed by the bytes of their matrices (least recently used
-#: dropped first); operators above _CACHE_ENTRY_BYTES are not kept.
+#: dropped first). Operators above _CACHE_ENTRY_BYTES (plants of more than a dozen states or
+#: so, whose simulation costs far more than building them) are not kept, nor are nested
+#: ones of that size: at most a few MB in all.
 _CACHE: OrderedDict = OrderedDict()
-_CACHE_ENTRIES = 32
-_CACHE_ENTRY_BYTES = 4 * 2**20
+_CACHE_ENTRIES = 8
+_CACHE_ENTRY_BYTES = 256 * 2**10
 _CACHE_LOCK = threading.Lock()
 
 
