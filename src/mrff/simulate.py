@@ -22,6 +22,7 @@ the clock grid on which its frame instants lie.
 
 from __future__ import annotations
 
+import functools
 import html
 import threading
 import warnings
@@ -341,9 +342,9 @@ def simulate(
             continuous, shifted, x0=x0, t_eval=t_eval, intersample=intersample, input_delay=0.0
         )
     names = (
-        tuple(_labels(state_names, n, "x")),
-        tuple(_labels(input_names, m, "u")),
-        tuple(_labels(output_names, p, "y")),
+        _checked_names(state_names, n, "x"),
+        _checked_names(input_names, m, "u"),
+        _checked_names(output_names, p, "y"),
     )
     if signal.n_inputs != m:
         raise DimensionError(
@@ -393,6 +394,26 @@ def simulate(
         _warn_if_not_finite(times, states, outputs, extra_times, extra_states, extra_outputs)
 
     return _result(names, signal, times, states, outputs, extra_times, extra_states, extra_outputs)
+
+
+def _checked_names(labels, count: int, prefix: str) -> tuple[str, ...]:
+    """:func:`mrff.plant._labels` as a tuple, remembered for names already checked (a
+    python-control plant passes the same names at every call)."""
+    if labels is None:
+        return _names_checked(None, count, prefix)
+    if isinstance(labels, (str, bytes)):  # refused by _labels, in its words
+        return tuple(_labels(labels, count, prefix))
+    try:
+        key = tuple(labels)
+        hash(key)
+    except TypeError:  # not a sequence of hashable names: _labels words the error
+        return tuple(_labels(labels, count, prefix))
+    return _names_checked(key, count, prefix)
+
+
+@functools.lru_cache(maxsize=128)
+def _names_checked(labels: tuple | None, count: int, prefix: str) -> tuple[str, ...]:
+    return tuple(_labels(None if labels is None else list(labels), count, prefix))
 
 
 #: ``(Phi, Gamma)`` of recent ``(A, B, T_u)``, keyed by their bytes: repeated simulations
