@@ -558,11 +558,19 @@ def _segment(
         width += L * p
     rows = _chunk_rows(blocks, width)
     joined = np.empty((rows, n + L * m))
+    # the rows of the boundaries and of U as single opaque items (bitwise copies), so that
+    # joining them copies one item per row instead of running numpy's strided loop over a
+    # few doubles at a time (a third of the cost of the join)
+    row_bytes = 8 * (n + L * m)
+    x_items = np.ndarray((rows,), _void(8 * n), joined, 0, (row_bytes,))
+    u_items = np.ndarray((rows,), _void(8 * L * m), joined, 8 * n, (row_bytes,))
+    boundary_items = boundary.view(_void(8 * n))[:, 0]  # boundary, U: C-contiguous
+    U_items = U.view(_void(8 * L * m))[:, 0]
     for row in range(0, blocks, rows):
         end = min(row + rows, blocks)
         operand = joined[: end - row]
-        operand[:, :n] = boundary[row:end]
-        operand[:, n:] = U[row:end]
+        x_items[: end - row] = boundary_items[row:end]
+        u_items[: end - row] = U_items[row:end]
         for columns, where, operator in ops.pieces[0]:
             np.matmul(operand[:, :columns], operator, out=inside[row:end, where])
         if observed:
@@ -620,6 +628,12 @@ def _last_rows(ops: _Operators, u, x, states, outputs, start: int, observe, u_en
 #: Runs of at most this many samples are checked for overflow exactly, longer ones by the
 #: bound of :func:`_segment` (a few reductions per chunk instead of a pass over the result).
 _EXACT_CHECK_SAMPLES = 2**14
+
+
+def _void(size: int) -> np.dtype:
+    """An opaque item of ``size`` bytes (a row of doubles copied as one)."""
+    return np.dtype((np.void, size))
+
 
 #: Samples per segment of :func:`_propagate` (the temporaries are ~1/L of a segment).
 _SEGMENT_SAMPLES = 2**18
