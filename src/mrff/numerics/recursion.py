@@ -39,6 +39,7 @@ nesting (plus, over very long runs, a few ``eps`` per segment): no drift.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import threading
 from collections import OrderedDict
@@ -630,6 +631,7 @@ def _last_rows(ops: _Operators, u, x, states, outputs, start: int, observe, u_en
 _EXACT_CHECK_SAMPLES = 2**14
 
 
+@functools.lru_cache(maxsize=64)
 def _void(size: int) -> np.dtype:
     """An opaque item of ``size`` bytes (a row of doubles copied as one)."""
     return np.dtype((np.void, size))
