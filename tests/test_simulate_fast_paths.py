@@ -39,10 +39,11 @@ T_U = 200e-6
 
 @pytest.fixture
 def tiny_pieces(monkeypatch):
-    """Chunks of 1-3 blocks, segments of 96 samples, the overflow bound from 51 samples on,
-    times in chunks of 7: a few hundred samples cross every kind of boundary."""
+    """Chunks of 1-3 blocks, segments of 400 samples (25 blocks of 16: a nested recursion
+    and its short loop), the overflow bound from 51 samples on, times in chunks of 7: a
+    few hundred samples cross every kind of boundary."""
     monkeypatch.setattr(recursion, "_CHUNK_BYTES", 8 * 400)
-    monkeypatch.setattr(recursion, "_SEGMENT_SAMPLES", 96)
+    monkeypatch.setattr(recursion, "_SEGMENT_SAMPLES", 400)
     monkeypatch.setattr(recursion, "_EXACT_CHECK_SAMPLES", 50)
     monkeypatch.setattr(simulate_module, "_TIMES_CHUNK", 7)
 
@@ -84,7 +85,7 @@ def _bounds(states, held, C, D, factor=64):
 @pytest.mark.usefixtures("tiny_pieces")
 @pytest.mark.parametrize("block", [None, 4, 7])
 @pytest.mark.parametrize("feedthrough", [False, True])
-@pytest.mark.parametrize("K", [1, 6, 7, 8, 15, 16, 17, 95, 96, 97, 200, 1001, 2500])
+@pytest.mark.parametrize("K", [1, 6, 7, 8, 15, 16, 17, 143, 144, 145, 399, 400, 401, 1001, 2500])
 def test_observed_states_and_outputs_match_the_plain_loop(K, feedthrough, block):
     rng = np.random.default_rng(K + 7 * feedthrough)
     A, B, C, D = _plant(rng, 4, 2, 3, feedthrough)
@@ -115,7 +116,7 @@ def test_observed_without_samples_is_the_initial_state():
 
 
 @pytest.mark.usefixtures("tiny_pieces")
-@pytest.mark.parametrize("K", [95, 96, 97, 191, 192, 500])
+@pytest.mark.parametrize("K", [399, 400, 401, 799, 800, 1300])
 def test_segments_observe_every_row_once_in_order(K):
     rng = np.random.default_rng(K)
     A, B, _, _ = _plant(rng, 4, 2, 2, False)
@@ -153,7 +154,7 @@ def test_deep_nesting_stays_within_a_few_eps_per_level(monkeypatch):
 # ---- simulate --------------------------------------------------------------------------------
 @pytest.mark.usefixtures("tiny_pieces")
 @pytest.mark.parametrize("after_end", ["hold", "zero"])
-@pytest.mark.parametrize("K", [17, 96, 301])
+@pytest.mark.parametrize("K", [17, 400, 901])
 def test_simulate_with_feedthrough_and_x0_matches_dlsim(K, after_end):
     rng = np.random.default_rng(50 + K)
     A, B, C, D = _plant(rng, 4, 2, 2, True)
@@ -176,7 +177,7 @@ def test_simulate_with_feedthrough_and_x0_matches_dlsim(K, after_end):
 def test_intersample_points_across_segments_match_expm():
     rng = np.random.default_rng(8)
     A, B, C, D = _plant(rng, 3, 2, 2, True)
-    K, q = 200, 3
+    K, q = 500, 3
     u = rng.standard_normal((K, 2))
     x0 = rng.standard_normal(3)
     result = simulate((A, B, C, D), FeedforwardSignal.from_array(u, T_u=T_U), x0=x0, intersample=q)

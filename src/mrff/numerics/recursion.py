@@ -1,13 +1,14 @@
 """Fast exact evaluation of ``x[k+1] = Phi x[k] + Gamma u[k]`` (block-recursive).
 
 A Python loop over 10^6 samples takes seconds. Here the samples are cut into blocks of
-``L`` and no Python loop runs over samples or blocks:
+``L`` and no Python loop runs over more than a handful of steps:
 
 1. the forced part of every block boundary, ``f_b = sum_i Phi^(L-1-i) Gamma u[bL+i]``,
    comes from one product per chunk of blocks;
 2. the boundaries ``x[(b+1)L] = Phi^L x[bL] + f_b`` are the same kind of recursion, on
-   ``(Phi^L, I, f)``: it is solved by the same method, nested, until fewer than ``L``
-   boundaries are left, which one product gives from the start state;
+   ``(Phi^L, I, f)``: it is solved by the same method, nested, until at most
+   :data:`_SHORT_LOOP` boundaries are left, which a short loop steps with ``Phi^L`` in
+   double-double;
 3. every state inside every block, and with :func:`propagate_observed` every output
    ``C x + D u``, comes from one product per chunk, ``[x[bL] | u[bL..bL+L-1]]`` against
    the powers ``[Phi^j]`` and the block-Toeplitz impulse response ``[Phi^(j-1-i) Gamma]``
@@ -31,9 +32,10 @@ mode, where the plain loop, whose roundings are independent from step to step, s
 5e-14 (about ``sqrt(K) eps``). So the powers are formed as unevaluated sums ``hi + lo`` of
 two doubles, with error-free matrix products (Ozaki's splitting, :func:`_dd_product`),
 accurate to ``~2^-72``, and each level's ``Phi^L`` is handed to the next in double-double;
-every product uses ``hi``, the correctly rounded power, and a state computed from a
-boundary does not feed any later boundary. The error is then a few ``eps`` per level of
-nesting (plus, over very long runs, a few ``eps`` per segment): no drift.
+the boundary steps of the short loops apply ``hi + lo``, every product uses ``hi``, the
+correctly rounded power, and a state computed from a boundary does not feed any later
+boundary. The error is then a few ``eps`` per level of nesting (plus, over very long runs,
+a few ``eps`` per segment): no drift.
 """
 
 from __future__ import annotations
@@ -545,8 +547,18 @@ def _segment(
             flat = part.reshape(-1)
             ranges.append(flat @ flat)
     # the boundaries x[bL] are the same recursion again, on (Phi^L, I, forced), down to
-    # fewer than L of them (one product from x0): no Python loop over samples at all
-    boundary = _propagate(ops.nested(), forced, x0)
+    # fewer than L of them (one product from x0); a handful of them (a short run, the
+    # deepest level) by steps with Phi^L in double-double, without building the nested
+    # operators: no Python loop over more than _SHORT_LOOP boundaries
+    if blocks > _SHORT_LOOP:
+        boundary = _propagate(ops.nested(), forced, x0)
+    else:
+        boundary = np.empty((blocks + 1, n))
+        boundary[0] = x0
+        Phi_L, Phi_L_lo = ops.Phi_L, ops.Phi_L_lo
+        for b in range(blocks):
+            x = boundary[b]
+            boundary[b + 1] = Phi_L @ x + (Phi_L_lo @ x + forced[b])
 
     # pass 2, the in-block rows chunk by chunk: [x[bL] | u[bL..bL+L-1]] joined in a
     # chunk-sized buffer (in the cache), one product straight into the states (and one
@@ -636,6 +648,9 @@ def _void(size: int) -> np.dtype:
     """An opaque item of ``size`` bytes (a row of doubles copied as one)."""
     return np.dtype((np.void, size))
 
+
+#: Most block boundaries stepped by a Python loop (more: the nested recursion).
+_SHORT_LOOP = 8
 
 #: Samples per segment of :func:`_propagate` (the temporaries are ~1/L of a segment).
 _SEGMENT_SAMPLES = 2**18
