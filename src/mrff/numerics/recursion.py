@@ -328,13 +328,10 @@ class _Operators:
 
     def nested(self) -> _Operators:
         """The operators of the boundary recursion ``x[(b+1)L] = Phi^L x[bL] + forced``."""
-        nested = self._nested
-        if nested is None:  # two threads may both build it: the same result
+        if self._nested is None:  # two threads may both build it: the same result
             n = self.Gamma.shape[0]
-            nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), min(self.L, _NESTED_BLOCK))
-            if nested.nbytes <= _CACHE_ENTRY_BYTES:  # kept with its parent when small
-                self._nested = nested
-        return nested
+            self._nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), min(self.L, _NESTED_BLOCK))
+        return self._nested
 
 
 def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
@@ -345,12 +342,13 @@ def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
 
 
 #: Recently built operators, keyed by the bytes of their matrices (least recently used
-#: dropped first). Operators above _CACHE_ENTRY_BYTES (plants of more than a dozen states or
-#: so, whose simulation costs far more than building them) are not kept, nor are nested
-#: ones of that size: at most a few MB in all.
+#: dropped first). Only those of small plants are kept (at most _CACHE_STATES states and
+#: _CACHE_ENTRY_BYTES, each with its nested ones, ~1 MB at most): a bigger plant's
+#: simulation costs far more than building them, once per call.
 _CACHE: OrderedDict = OrderedDict()
 _CACHE_ENTRIES = 8
 _CACHE_ENTRY_BYTES = 256 * 2**10
+_CACHE_STATES = 16
 _CACHE_LOCK = threading.Lock()
 
 
@@ -370,7 +368,7 @@ def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
             _CACHE.move_to_end(key)
             return found
     built = _build(Phi, np.zeros_like(Phi), Gamma, L, C, D)
-    if built.nbytes <= _CACHE_ENTRY_BYTES:
+    if built.nbytes <= _CACHE_ENTRY_BYTES and Phi.shape[0] <= _CACHE_STATES:
         with _CACHE_LOCK:
             _CACHE[key] = built
             while len(_CACHE) > _CACHE_ENTRIES:
