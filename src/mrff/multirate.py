@@ -32,6 +32,7 @@ they are inside, ``delay_alignment="clock"`` does exactly that, for a fixed cont
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import warnings
@@ -60,6 +61,12 @@ from mrff.numerics.delay import (
     clock_aligned_input,
     delay_alignment_value,
     without_delay,
+)
+from mrff.numerics.frame_polynomials import (
+    exponential_minus_identity,
+    polynomial_extremes,
+    shift_difference,
+    write_frames,
 )
 from mrff.numerics.recursion import one_blas_thread
 from mrff.numerics.staircase import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
@@ -118,6 +125,17 @@ _INDEPENDENCE_FACTOR = 100.0
 #: Bytes of the per-chunk work arrays of :meth:`MultirateFeedforward.input`: frames are
 #: processed in chunks whose operands stay in the L2 cache (about 1 MB in all).
 _CHUNK_BYTES = 1024 * 1024
+
+#: Fewest frames inside one polynomial sub-interval of ``x_d`` that
+#: :meth:`MultirateFeedforward.input` solves as one polynomial (a few solves and root
+#: findings, ~0.5 ms) instead of frame by frame (~0.2 us a frame).
+_POLYNOMIAL_RUN_FRAMES = 2048
+
+#: Largest ``max |B| |u| / max |x_d|`` over a run of frames for which
+#: :meth:`MultirateFeedforward.input` solves the run as one polynomial; above it (index
+#: choices whose sub-interval inputs cancel, which warn from
+#: :data:`INPUT_AMPLIFICATION_THRESHOLD` on) the run is solved frame by frame.
+_POLYNOMIAL_RUN_AMPLIFICATION = 1e3
 
 #: Size of the block :func:`_repeat_row` copies along a steady tail (fits the L2 cache).
 _REPEAT_BYTES = 256 * 1024
@@ -195,6 +213,30 @@ def _repeat_row(rows: np.ndarray) -> None:
         more = min(block, total - filled)
         rows[filled : filled + more] = rows[:more]
         filled += more
+
+
+def _frame_at_or_after(instant: float, t0: float, T_f: float, first: int) -> int:
+    """Smallest ``i >= 0`` with ``t0 + (first + i) T_f >= instant``, on the frame grid as
+    it rounds."""
+    i = max(0, math.ceil((instant - t0) / T_f) - first)
+    while i > 0 and t0 + float(first + i - 1) * T_f >= instant:
+        i -= 1
+    while t0 + float(first + i) * T_f < instant:
+        i += 1
+    return i
+
+
+def _polynomial_runs(breaks: np.ndarray, t0: float, T_f: float, first: int, frames: int):
+    """Runs ``(begin, stop, piece)`` of frames ``1 <= i < frames`` whose instants ``t_i``
+    and ``t_{i+1}`` both lie in the sub-interval ``[x_piece, x_piece+1)`` of ``x_d``, at
+    least :data:`_POLYNOMIAL_RUN_FRAMES` long (frame 0 is the rest start)."""
+    runs = []
+    for piece in range(breaks.size - 1):
+        begin = max(1, _frame_at_or_after(float(breaks[piece]), t0, T_f, first))
+        stop = min(frames, _frame_at_or_after(float(breaks[piece + 1]), t0, T_f, first) - 1)
+        if stop - begin >= _POLYNOMIAL_RUN_FRAMES:
+            runs.append((begin, stop, piece))
+    return runs
 
 
 def _check_indices(indices, n: int, m: int) -> tuple[int, ...]:
@@ -1034,7 +1076,26 @@ class MultirateFeedforward:
                 steady -= 1  # guard the ceil against round-off, on the frame grid itself
             while steady < frames and t0 + float(first + steady) * T_f < end:
                 steady += 1
-        spans = [(begin, min(begin + chunk, steady)) for begin in range(0, steady, chunk)]
+        # runs of frames inside one polynomial sub-interval of x_d: eq. (44) solved once
+        # for the whole run (mrff.numerics.frame_polynomials), the rest frame by frame
+        runs = []
+        if isinstance(state_trajectory, StateTrajectory) and state_trajectory._fast is None:
+            runs = _polynomial_runs(state_trajectory._poly.x, t0, T_f, first, steady)
+        fused_high, fused_low = np.zeros(n), np.zeros(n)
+        spans = []
+        previous = 0
+        for begin, stop, piece in runs:
+            size = self._polynomial_run(
+                state_trajectory._poly, piece, grid[begin:stop], (first + begin, first + stop), t0
+            )
+            if size is None:  # frame by frame, with the frames up to the next run
+                continue
+            spans += [(row, min(row + chunk, begin)) for row in range(previous, begin, chunk)]
+            previous = stop
+            np.maximum(fused_high, size[0], out=fused_high)
+            np.minimum(fused_low, size[1], out=fused_low)
+            trajectory_size = max(trajectory_size, size[2])
+        spans += [(row, min(row + chunk, steady)) for row in range(previous, steady, chunk)]
         if steady < frames:
             spans.append((steady, steady + 1))  # one frame of the steady tail, copied below
         for begin, stop in spans:
@@ -1077,8 +1138,56 @@ class MultirateFeedforward:
                 target[...] = gathered[:, :count].T
         if steady + 1 < frames:
             _repeat_row(grid[steady:])  # the steady tail: block copies of its first frame
-        largest_high, largest_low = high.max(axis=1), low.min(axis=1)
+        largest_high = np.maximum(high.max(axis=1), fused_high)
+        largest_low = np.minimum(low.min(axis=1), fused_low)
         return values, np.maximum(largest_high, -largest_low), float(trajectory_size)
+
+    @functools.cached_property
+    def _exp_minus_identity(self) -> np.ndarray:
+        """``A - I``, accurate relative to itself (for :meth:`_polynomial_run`)."""
+        return read_only(exponential_minus_identity(np.asarray(self.plant.A, float), self.T_f))
+
+    def _polynomial_run(self, polynomial, piece: int, out, frame_numbers, t0: float):
+        """Eq. (44) for frames inside sub-interval ``piece`` of ``x_d`` (a PPoly), written
+        unlifted into ``out`` (rows: frames, eq. 47), by
+        :mod:`mrff.numerics.frame_polynomials`: the lifted input is a polynomial of the
+        frame instant, its coefficients ``degree + 1`` solves with the equilibrated ``B``.
+
+        Returns
+        -------
+        (high, low, size) or None
+            Largest and smallest lifted input per entry over the run, and ``max |x_d|``
+            there (extremes of the continuous polynomials over the run's instants); None,
+            writing nothing, if the inputs move the state through ``B`` more than
+            :data:`_POLYNOMIAL_RUN_AMPLIFICATION` times ``max |x_d|`` (their solve
+            residuals, ``~eps |B| |u|``, are smooth along the run and would add up
+            coherently there, where frame by frame they add up like a random walk).
+        """
+        n = self.n_states
+        origin = float(polynomial.x[piece])
+        local = polynomial.c[::-1, piece, :]  # lowest power first, (degree + 1, n)
+        right = shift_difference(local, self.T_f) - local @ self._exp_minus_identity.T
+        # (D^-1 B E) (E^-1 g) = D^-1 r, as for every frame
+        solved = scipy.linalg.lu_solve(self._lu, (right * self._row_scale).T, check_finite=False)
+        lifted = np.zeros((local.shape[0], n + 1))  # column n: unused inputs (sigma_l = 0)
+        lifted[:, :n] = (solved * self._column_scale[:, None]).T
+        if not np.isfinite(lifted).all():
+            raise NonFiniteError(
+                "the feedforward is not finite (it overflows a float): the reference's "
+                "derivatives or the plant's scale exceed the float range; rescale the "
+                "plant's units or use a longer, gentler reference"
+            )
+        start, stop = frame_numbers
+        low = (t0 + float(start) * self.T_f) - origin
+        high = (t0 + float(stop - 1) * self.T_f) - origin
+        top, bottom = polynomial_extremes(lifted[:, :n], low, high)
+        state_top, state_bottom = polynomial_extremes(local, low, high + self.T_f)
+        size = float(max(state_top.max(), -state_bottom.min()))
+        moved = float((np.abs(self.B) @ np.maximum(top, -bottom)).max())
+        if size == 0.0 or moved > _POLYNOMIAL_RUN_AMPLIFICATION * size:
+            return None  # inputs that cancel: their residuals would add up coherently
+        write_frames(out, lifted[:, self._slots.reshape(-1)], frame_numbers, self.T_f, t0, origin)
+        return top, bottom, size
 
     def _warn_if_inputs_cancel(self, lifted: np.ndarray, desired: np.ndarray) -> None:
         """Warn when the inputs move the state far more than the trajectory itself does
