@@ -205,14 +205,24 @@ def _trajectory_row(section: Section, config: Config) -> None:
     )
 
 
-def _exactness(section: Section) -> list[str]:
+def _exactness(section: Section, config: Config, long_move: bool = False) -> list[str]:
     """Frame errors of the chunked ff.input and of one backward-stable solve over all
-    frames, every admissible index choice, physical and balanced; returns the failures."""
+    frames, every admissible index choice, physical and balanced; returns the failures.
+
+    ``long_move``: the move lasts all the frames (every polynomial sub-interval of x_d is
+    thousands of frames long, solved as one polynomial by ff.input); the bound then grows
+    with sqrt(frames), the random walk of the per-frame residuals."""
     plant, reference, T_u = stage_case()
-    stroke = float(np.abs(reference.final_value - reference.initial_value).max())
     frames = 12_345  # more than two chunks, not a multiple of the chunk
+    if long_move:
+        frames = config.pick(100_000, 12_000)
     rows, failures = [], []
     for name, realization in (("physical", plant), ("balanced", balanced_realization(plant).plant)):
+        if long_move:
+            reference = mrff.point_to_point(
+                [1e-4, 1e-4], frames * 2 * T_u, names=list(realization.output_labels)
+            )
+        stroke = float(np.abs(reference.final_value - reference.initial_value).max())
         trajectory = mrff.state_trajectory(realization, reference)
         for choice in mrff.admissible_indices(realization, T_u=T_u):
             with warnings.catch_warnings():
@@ -239,6 +249,8 @@ def _exactness(section: Section) -> list[str]:
             # (plus the exact simulation's own round-off), or 4x the one-solve reference
             moved = (np.abs(design.B) @ np.abs(lifted).max(axis=0)).max() / np.abs(desired).max()
             bound = 16 * design.n_states * np.finfo(float).eps * (1.0 + moved)
+            if long_move:
+                bound *= np.sqrt(frames)
             ok = mine <= max(4.0 * reference_error, bound)
             if not ok:
                 failures.append(f"{name} {choice.indices}")
@@ -253,6 +265,17 @@ def _exactness(section: Section) -> list[str]:
                     "ok" if ok else "LARGER",
                 ]
             )
+    if long_move:
+        section.text(
+            f"The same over one move of {frames:,} frames (T_f = 2 T_u): every polynomial "
+            "sub-interval of x_d is solved by `ff.input` as one polynomial of the frame "
+            "instant, except for index choices whose inputs cancel (amplification > 1e3), "
+            "solved frame by frame; bound = 16 n eps (1 + amplification) sqrt(frames):"
+        )
+        section.table(
+            ["realization", "indices", "cond(B)", "ff.input", "one solve", "bound", "ok"], rows
+        )
+        return failures
     section.text(
         f"Frame exactness, {frames:,} frames (several chunks, not a multiple of one): max "
         "over states of max |x(t_i) - x_d(t_i)| / max |x_d|, simulated exactly, for the "
@@ -391,7 +414,7 @@ def run(config: Config) -> Section:
     input_per_frame, input_ratio, input_peak = _input_rows(section, config)
     sim_per_sample, sim_ratio, sim_peak = _simulate_rows(section, config)
     _trajectory_row(section, config)
-    failures = _exactness(section)
+    failures = _exactness(section, config) + _exactness(section, config, long_move=True)
     design_seconds = _design(section, config)
     chain_seconds = _chain(section, config)
     threads = _threads(section, config)

@@ -91,7 +91,7 @@ def test_polynomial_extremes_bound_and_meet_dense_samples(seed, degree):
     assert np.all(bottom >= samples.min(axis=0) - gap)
 
 
-@pytest.mark.parametrize("frames", [1, 4095, 4096, 4097, 10_001])
+@pytest.mark.parametrize("frames", [1, 8191, 8192, 8193, 20_001])
 def test_write_frames_evaluates_at_the_frame_instants(frames):
     rng = np.random.default_rng(frames)
     coefficients = rng.standard_normal((8, 4)) / np.arange(1, 9)[:, None] ** 3
@@ -101,7 +101,7 @@ def test_write_frames_evaluates_at_the_frame_instants(frames):
     tau = (t0 + np.arange(start, start + frames) * T_f) - origin
     expected = _evaluate(coefficients, tau)
     # Horner's bound at the block's first instant plus the block's width, for both sides
-    scale = _evaluate(np.abs(coefficients), np.abs(tau) + 4096 * T_f)
+    scale = _evaluate(np.abs(coefficients), np.abs(tau) + 8192 * T_f)
     assert np.all(np.abs(out - expected) <= 64 * 8 * EPS * scale)
 
 
@@ -125,7 +125,6 @@ def _solved_frame_by_frame(design, trajectory, signal):
     return design.unlift(lifted, start=float(signal.times[0])), lifted, desired
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("realization", ["physical", "balanced"])
 def test_a_long_move_is_as_exact_as_one_solve_per_frame(realization, stage_plant):
     plant = stage_plant if realization == "physical" else balanced_realization(stage_plant).plant

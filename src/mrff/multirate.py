@@ -1180,9 +1180,10 @@ class MultirateFeedforward:
         start, stop = frame_numbers
         low = (t0 + float(start) * self.T_f) - origin
         high = (t0 + float(stop - 1) * self.T_f) - origin
-        top, bottom = polynomial_extremes(lifted[:, :n], low, high)
-        state_top, state_bottom = polynomial_extremes(local, low, high + self.T_f)
-        size = float(max(state_top.max(), -state_bottom.min()))
+        # the inputs' extremes over the states' interval, one frame longer: still a bound
+        top, bottom = polynomial_extremes(np.hstack([lifted[:, :n], local]), low, high + self.T_f)
+        size = float(max(top[n:].max(), -bottom[n:].min()))
+        top, bottom = top[:n], bottom[:n]
         moved = float((np.abs(self.B) @ np.maximum(top, -bottom)).max())
         if size == 0.0 or moved > _POLYNOMIAL_RUN_AMPLIFICATION * size:
             return None  # inputs that cancel: their residuals would add up coherently

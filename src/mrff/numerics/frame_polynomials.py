@@ -29,8 +29,8 @@ import math
 import numpy as np
 import scipy.linalg
 
-#: Rows of one Vandermonde block (stays in the cache with the rows it writes).
-VANDERMONDE_ROWS = 4096
+#: Rows of one Vandermonde block (512 kB: stays in the cache with the rows it writes).
+VANDERMONDE_ROWS = 8192
 
 
 def shift_difference(coefficients: np.ndarray, step: float) -> np.ndarray:
