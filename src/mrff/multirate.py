@@ -1081,20 +1081,20 @@ class MultirateFeedforward:
         runs = []
         if isinstance(state_trajectory, StateTrajectory) and state_trajectory._fast is None:
             runs = _polynomial_runs(state_trajectory._poly.x, t0, T_f, first, steady)
-        fused_high, fused_low = np.zeros(n), np.zeros(n)
+        accepted, fused_high, fused_low = [], np.zeros(n), np.zeros(n)
+        if runs:
+            accepted, fused_high, fused_low, size = self._polynomial_runs(
+                state_trajectory._poly, runs, first, t0
+            )
+            trajectory_size = max(trajectory_size, size)
         spans = []
         previous = 0
-        for begin, stop, piece in runs:
-            size = self._polynomial_run(
-                state_trajectory._poly, piece, grid[begin:stop], (first + begin, first + stop), t0
-            )
-            if size is None:  # frame by frame, with the frames up to the next run
-                continue
+        for begin, stop, coefficients, origin in accepted:
             spans += [(row, min(row + chunk, begin)) for row in range(previous, begin, chunk)]
             previous = stop
-            np.maximum(fused_high, size[0], out=fused_high)
-            np.minimum(fused_low, size[1], out=fused_low)
-            trajectory_size = max(trajectory_size, size[2])
+            write_frames(
+                grid[begin:stop], coefficients, (first + begin, first + stop), T_f, t0, origin
+            )
         spans += [(row, min(row + chunk, steady)) for row in range(previous, steady, chunk)]
         if steady < frames:
             spans.append((steady, steady + 1))  # one frame of the steady tail, copied below
@@ -1147,48 +1147,68 @@ class MultirateFeedforward:
         """``A - I``, accurate relative to itself (for :meth:`_polynomial_run`)."""
         return read_only(exponential_minus_identity(np.asarray(self.plant.A, float), self.T_f))
 
-    def _polynomial_run(self, polynomial, piece: int, out, frame_numbers, t0: float):
-        """Eq. (44) for frames inside sub-interval ``piece`` of ``x_d`` (a PPoly), written
-        unlifted into ``out`` (rows: frames, eq. 47), by
-        :mod:`mrff.numerics.frame_polynomials`: the lifted input is a polynomial of the
-        frame instant, its coefficients ``degree + 1`` solves with the equilibrated ``B``.
+    def _polynomial_runs(self, polynomial, runs, first: int, t0: float):
+        """Eq. (44) for the frames of each run inside one sub-interval of ``x_d`` (a PPoly):
+        the lifted input is a polynomial of the frame instant, its coefficients
+        ``degree + 1`` solves with the equilibrated ``B`` per run, all in one call
+        (:mod:`mrff.numerics.frame_polynomials`).
 
         Returns
         -------
-        (high, low, size) or None
-            Largest and smallest lifted input per entry over the run, and ``max |x_d|``
-            there (extremes of the continuous polynomials over the run's instants); None,
-            writing nothing, if the inputs move the state through ``B`` more than
-            :data:`_POLYNOMIAL_RUN_AMPLIFICATION` times ``max |x_d|`` (their solve
-            residuals, ``~eps |B| |u|``, are smooth along the run and would add up
-            coherently there, where frame by frame they add up like a random walk).
+        accepted : list of (begin, stop, coefficients, origin)
+            The runs to write, with the coefficients of their unlifted held values
+            (``(degree + 1, N m)``, eq. 47) in ``tau = t - origin``. A run is left out
+            (solved frame by frame) if its inputs move the state through ``B`` more than
+            :data:`_POLYNOMIAL_RUN_AMPLIFICATION` times ``max |x_d|``: their solve
+            residuals, ``~eps |B| |u|``, are smooth along a run and would add up
+            coherently, where frame by frame they add up like a random walk.
+        high, low : ndarray of shape (n,)
+            Largest and smallest lifted input per entry over the accepted runs.
+        size : float
+            ``max |x_d|`` over them (extremes of the continuous polynomials over the runs'
+            instants, which bound those at the frame instants).
         """
-        n = self.n_states
-        origin = float(polynomial.x[piece])
-        local = polynomial.c[::-1, piece, :]  # lowest power first, (degree + 1, n)
-        right = shift_difference(local, self.T_f) - local @ self._exp_minus_identity.T
-        # (D^-1 B E) (E^-1 g) = D^-1 r, as for every frame
-        solved = scipy.linalg.lu_solve(self._lu, (right * self._row_scale).T, check_finite=False)
-        lifted = np.zeros((local.shape[0], n + 1))  # column n: unused inputs (sigma_l = 0)
-        lifted[:, :n] = (solved * self._column_scale[:, None]).T
+        n, T_f = self.n_states, self.T_f
+        pieces = [piece for _, _, piece in runs]
+        local = polynomial.c[::-1][:, pieces, :]  # lowest power first, (degree + 1, runs, n)
+        order = local.shape[0]
+        right = shift_difference(local.reshape(order, -1), T_f).reshape(local.shape)
+        right -= local @ self._exp_minus_identity.T
+        # (D^-1 B E) (E^-1 g) = D^-1 r, as for every frame; all runs' coefficients at once
+        stacked = (right * self._row_scale).reshape(-1, n).T
+        solved = scipy.linalg.lu_solve(self._lu, stacked, check_finite=False)
+        lifted = (solved * self._column_scale[:, None]).T.reshape(order, len(runs), n)
         if not np.isfinite(lifted).all():
             raise NonFiniteError(
                 "the feedforward is not finite (it overflows a float): the reference's "
                 "derivatives or the plant's scale exceed the float range; rescale the "
                 "plant's units or use a longer, gentler reference"
             )
-        start, stop = frame_numbers
-        low = (t0 + float(start) * self.T_f) - origin
-        high = (t0 + float(stop - 1) * self.T_f) - origin
-        # the inputs' extremes over the states' interval, one frame longer: still a bound
-        top, bottom = polynomial_extremes(np.hstack([lifted[:, :n], local]), low, high + self.T_f)
-        size = float(max(top[n:].max(), -bottom[n:].min()))
-        top, bottom = top[:n], bottom[:n]
-        moved = float((np.abs(self.B) @ np.maximum(top, -bottom)).max())
-        if size == 0.0 or moved > _POLYNOMIAL_RUN_AMPLIFICATION * size:
-            return None  # inputs that cancel: their residuals would add up coherently
-        write_frames(out, lifted[:, self._slots.reshape(-1)], frame_numbers, self.T_f, t0, origin)
-        return top, bottom, size
+        origins = polynomial.x[pieces].astype(float)
+        starts = np.array([first + begin for begin, _, _ in runs], dtype=float)
+        stops = np.array([first + stop for _, stop, _ in runs], dtype=float)
+        low = (t0 + starts * T_f) - origins
+        high = (t0 + stops * T_f) - origins  # the last frame's following instant
+        # the inputs' extremes over the states' interval (one frame longer): still a bound
+        both = np.concatenate([lifted, local], axis=2).reshape(order, -1)
+        top, bottom = polynomial_extremes(both, np.repeat(low, 2 * n), np.repeat(high, 2 * n))
+        top, bottom = top.reshape(len(runs), 2 * n), bottom.reshape(len(runs), 2 * n)
+        sizes = np.maximum(top[:, n:].max(axis=1), -bottom[:, n:].min(axis=1))
+        moved = (np.maximum(top[:, :n], -bottom[:, :n]) @ np.abs(self.B).T).max(axis=1)
+        keep = (sizes > 0.0) & (moved <= _POLYNOMIAL_RUN_AMPLIFICATION * sizes)
+        extended = np.zeros((order, len(runs), n + 1))  # entry n: unused inputs (sigma_l = 0)
+        extended[:, :, :n] = lifted
+        slots = self._slots.reshape(-1)
+        accepted = [
+            (begin, stop, np.ascontiguousarray(extended[:, k, slots]), float(origins[k]))
+            for k, (begin, stop, _) in enumerate(runs)
+            if keep[k]
+        ]
+        if not keep.any():
+            return accepted, np.zeros(n), np.zeros(n), 0.0
+        high_inputs = np.maximum(top[keep, :n].max(axis=0), 0.0)
+        low_inputs = np.minimum(bottom[keep, :n].min(axis=0), 0.0)
+        return accepted, high_inputs, low_inputs, float(sizes[keep].max())
 
     def _warn_if_inputs_cancel(self, lifted: np.ndarray, desired: np.ndarray) -> None:
         """Warn when the inputs move the state far more than the trajectory itself does

@@ -24,6 +24,7 @@ a sub-interval, but from a ``T_f |x_d'|``-sized error instead of an ``|x_d|``-si
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -56,51 +57,67 @@ def exponential_minus_identity(A_c: np.ndarray, T: float) -> np.ndarray:
     return (A_c * T) @ phi
 
 
-def polynomial_values(coefficients: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """``sum_q c_q tau^q`` at the instants ``tau`` (coefficients lowest power first)."""
-    powers = np.vander(tau, coefficients.shape[0], increasing=True)
-    return powers @ coefficients
+def _derivative_roots(coefficients: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Roots of the derivative of each column polynomial (lowest power first): the
+    eigenvalues of the companion matrices, one batched call per effective degree.
 
-
-def _real_roots(coefficients: np.ndarray) -> list[np.ndarray]:
-    """Real roots of each column polynomial (lowest power first), the eigenvalues of the
-    companion matrices, computed in one batched call per effective degree."""
-    order, columns = coefficients.shape
-    nonzero = coefficients != 0.0
-    degrees = np.where(nonzero.any(axis=0), order - 1 - np.argmax(nonzero[::-1], axis=0), 0)
-    roots: list[np.ndarray] = [np.empty(0)] * columns
-    for degree in set(degrees.tolist()) - {0}:
+    Returns ``(columns, roots)``: a column index per root and the roots (complex)."""
+    order = coefficients.shape[0]
+    derivative = coefficients[1:] * np.arange(1, order, dtype=float)[:, None]
+    nonzero = derivative != 0.0
+    degrees = np.where(nonzero.any(axis=0), order - 2 - np.argmax(nonzero[::-1], axis=0), 0)
+    columns, roots = [np.empty(0, int)], [np.empty(0, complex)]
+    for degree in sorted(set(degrees.tolist()) - {0}):
         group = np.nonzero(degrees == degree)[0]
-        monic = coefficients[:degree, group] / coefficients[degree, group]
         companion = np.zeros((group.size, degree, degree))
         companion[:, np.arange(1, degree), np.arange(degree - 1)] = 1.0
-        companion[:, :, -1] = -monic.T
-        eigenvalues = np.linalg.eigvals(companion)
-        for k, values in zip(group, eigenvalues, strict=True):
-            keep = np.abs(values.imag) <= 1e-9 * (np.abs(values) + 1.0)
-            roots[k] = values.real[keep]
-    return roots
+        companion[:, :, -1] = -(derivative[:degree, group] / derivative[degree, group]).T
+        columns.append(np.repeat(group, degree))
+        roots.append(np.linalg.eigvals(companion).reshape(-1))
+    return np.concatenate(columns), np.concatenate(roots)
 
 
-def polynomial_extremes(
-    coefficients: np.ndarray, low: float, high: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Largest and smallest value per column of a vector polynomial (lowest power first)
-    on ``[low, high]``: at the ends and at the real roots of its derivative inside (the
-    extremes of the continuous polynomial, which bound those at any instants inside)."""
-    order = coefficients.shape[0]
-    ends = polynomial_values(coefficients, np.array([low, high]))
+def polynomial_extremes(coefficients: np.ndarray, low, high) -> tuple[np.ndarray, np.ndarray]:
+    """Largest and smallest value per column of a vector polynomial (lowest power first,
+    shape ``(d + 1, k)``) on ``[low, high]`` (floats, or one interval per column): at the
+    ends and at the real roots of its derivative inside (the extremes of the continuous
+    polynomial, which bound those at any instants inside)."""
+    columns = coefficients.shape[1]
+    low = np.broadcast_to(np.asarray(low, dtype=float), (columns,))
+    high = np.broadcast_to(np.asarray(high, dtype=float), (columns,))
+    ends = np.stack([_columnwise_values(coefficients, low), _columnwise_values(coefficients, high)])
     top, bottom = ends.max(axis=0), ends.min(axis=0)
-    if order < 3:  # at most linear: the ends
+    if coefficients.shape[0] < 3:  # at most linear: the ends
         return top, bottom
-    derivative = coefficients[1:] * np.arange(1, order, dtype=float)[:, None]
-    for k, roots in enumerate(_real_roots(derivative)):
-        inside = roots[(roots > low) & (roots < high)]
-        if inside.size:
-            values = polynomial_values(coefficients[:, k : k + 1], inside)[:, 0]
-            top[k] = max(top[k], values.max())
-            bottom[k] = min(bottom[k], values.min())
+    index, roots = _derivative_roots(coefficients)
+    real = np.abs(roots.imag) <= 1e-9 * (np.abs(roots) + 1.0)
+    at = roots.real
+    inside = real & (at > low[index]) & (at < high[index])
+    index, at = index[inside], at[inside]
+    if at.size:
+        values = _columnwise_values(coefficients[:, index], at)
+        np.maximum.at(top, index, values)
+        np.minimum.at(bottom, index, values)
     return top, bottom
+
+
+def _columnwise_values(coefficients: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """Column ``k``'s polynomial at ``at[k]`` (Horner), for every ``k``."""
+    values = np.zeros(coefficients.shape[1])
+    for row in coefficients[::-1]:
+        values = values * at + row
+    return values
+
+
+@functools.lru_cache(maxsize=16)
+def _block_powers(order: int) -> np.ndarray:
+    """``[(j / R)^q]`` for ``j < R =`` :data:`VANDERMONDE_ROWS`, ``q < order`` (read-only,
+    made once: the same for every block of every run)."""
+    powers = np.vander(
+        np.arange(VANDERMONDE_ROWS, dtype=float) / VANDERMONDE_ROWS, order, increasing=True
+    )
+    powers.setflags(write=False)
+    return powers
 
 
 def write_frames(
@@ -125,17 +142,20 @@ def write_frames(
     start, stop = frame_numbers
     order = coefficients.shape[0]
     rows = min(VANDERMONDE_ROWS, stop - start)
-    powers = np.vander(np.arange(rows, dtype=float) / VANDERMONDE_ROWS, order, increasing=True)
+    powers = _block_powers(order)
+    # every block's shifted coefficients at once: shift[b, q, p] = C(p, q) tau_b^(p - q) H^q
+    firsts = np.arange(start, stop, rows)
+    tau = (t0 + firsts.astype(float) * T_f) - origin
     exponents = np.arange(order)[None, :] - np.arange(order)[:, None]  # [q, p] = p - q
     above = exponents >= 0
     binomial = np.array(
         [[math.comb(p, q) if p >= q else 0 for p in range(order)] for q in range(order)], float
     )
     binomial *= ((VANDERMONDE_ROWS * T_f) ** np.arange(order))[:, None]
-    exponents = np.where(above, exponents, 0)
-    for begin in range(start, stop, rows):
+    tau_powers = tau[:, None] ** np.arange(order)[None, :]  # (blocks, order)
+    shift = binomial * np.where(above, tau_powers[:, np.where(above, exponents, 0)], 0.0)
+    shifted = shift @ coefficients  # (blocks, order, columns)
+    for block, begin in enumerate(firsts.tolist()):
         count = min(rows, stop - begin)
-        tau = (t0 + float(begin) * T_f) - origin
-        shift = binomial * np.where(above, tau**exponents, 0.0)
         local = out[begin - start : begin - start + count]
-        np.matmul(powers[:count], shift @ coefficients, out=local)
+        np.matmul(powers[:count], shifted[block], out=local)
