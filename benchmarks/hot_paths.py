@@ -94,63 +94,69 @@ def _timed(function, config: Config, budget: float = 3.0):
 
 
 def _input_rows(section: Section, config: Config):
+    """ff.input for the 20 ms move then the steady state, and for one move lasting all the
+    frames, at 10^5, 10^6 and 10^7 frames; returns per-frame times, ratios to the write
+    limit and memory peaks keyed by ``(case, frames)``."""
     plant, reference, T_u = stage_case()
     design = mrff.MultirateFeedforward(plant, T_u=T_u)
     trajectory = mrff.state_trajectory(plant, reference)
     sizes = config.pick([10**5, 10**6, 10**7], [10**3, 10**4])
     rows, per_frame, ratios, peaks = [], {}, {}, {}
-    for frames in sizes:
-        call = lambda f=frames: design.input(trajectory, duration=f * design.T_f)  # noqa: E731
-        elapsed, signal, runs = _timed(call, config)
-        limit = _fill_seconds(_signal_arrays(signal), runs)
-        peak = _peak_ratio(call, _signal_arrays) if frames <= 10**6 else float("nan")
-        per_frame[frames] = elapsed / frames
-        ratios[frames], peaks[frames] = elapsed / limit, peak
-        rows.append(
-            [
-                count(frames),
-                seconds(elapsed),
-                seconds(limit),
-                f"{elapsed / limit:.1f}x",
-                f"{elapsed / frames * 1e9:.0f} ns",
-                "" if np.isnan(peak) else f"{peak:.2f}x",
-                str(runs),
-            ]
-        )
-        del signal
-    # every frame solved: a move as long as the horizon (no steady tail to copy)
-    frames = config.pick(10**6, 10**4)
-    long_move = mrff.point_to_point([1e-4, 1e-4], frames * design.T_f, names=["x_m", "theta_y"])
-    long_trajectory = mrff.state_trajectory(plant, long_move)
-    call = lambda: design.input(long_trajectory, duration=frames * design.T_f)  # noqa: E731
-    elapsed, signal, runs = _timed(call, config)
-    limit = _fill_seconds(_signal_arrays(signal), runs)
-    peak = _peak_ratio(call, _signal_arrays)
-    ratios["long move"], peaks["long move"] = elapsed / limit, peak
-    rows.append(
-        [
-            f"{count(frames)}, one move over all frames",
-            seconds(elapsed),
-            seconds(limit),
-            f"{elapsed / limit:.1f}x",
-            f"{elapsed / frames * 1e9:.0f} ns",
-            f"{peak:.2f}x",
-            str(runs),
-        ]
-    )
-    del signal
+    for case in ("move", "long move"):
+        for frames in sizes:
+            if case == "long move":  # every frame solved: the move lasts the horizon
+                move = mrff.point_to_point(
+                    [1e-4, 1e-4], frames * design.T_f, names=["x_m", "theta_y"]
+                )
+                xd = mrff.state_trajectory(plant, move)
+            else:
+                xd = trajectory
+            call = lambda f=frames, x=xd: design.input(x, duration=f * design.T_f)  # noqa: E731
+            elapsed, signal, runs = _timed(call, config)
+            limit = _fill_seconds(_signal_arrays(signal), runs)
+            peak = _peak_ratio(call, _signal_arrays) if frames <= 10**6 else float("nan")
+            key = (case, frames)
+            per_frame[key] = elapsed / frames
+            ratios[key], peaks[key] = elapsed / limit, peak
+            rows.append(
+                [
+                    "20 ms move, steady tail" if case == "move" else "one move over all frames",
+                    count(frames),
+                    seconds(elapsed),
+                    seconds(limit),
+                    f"{elapsed / limit:.1f}x",
+                    f"{elapsed / frames * 1e9:.0f} ns",
+                    f"{limit / frames * 1e9:.1f} ns",
+                    "" if np.isnan(peak) else f"{peak:.2f}x",
+                    str(runs),
+                ]
+            )
+            del signal
     section.text(
-        "Rows 1-3: the 20 ms move, then the steady state (the frames after the move are one "
-        "solve and a block copy); last row: a move as long as the horizon, every frame "
-        "evaluated and solved."
+        "Two cases: the paper's 20 ms move, then the steady state (the frames after the move "
+        "are one solve and a block copy); and one move as long as the horizon, where every "
+        "frame is solved (inside each polynomial sub-interval of x_d, as one polynomial of "
+        "the frame instant; frame by frame across the breaks)."
     )
     section.text(
         f"`design.input(x_d, duration=frames * T_f)`, the stage's {design.indices} design "
         f"(N = {design.samples_per_frame}); write limit = filling the returned values and "
-        "times; memory = tracemalloc peak / returned arrays:"
+        "times (fresh arrays, as the call returns); memory = tracemalloc peak / returned "
+        "arrays:"
     )
     section.table(
-        ["frames", "ff.input", "write limit", "ratio", "per frame", "memory", "runs"], rows
+        [
+            "case",
+            "frames",
+            "ff.input",
+            "write limit",
+            "ratio",
+            "per frame",
+            "limit per frame",
+            "memory",
+            "runs",
+        ],
+        rows,
     )
     return per_frame, ratios, peaks
 
@@ -327,19 +333,22 @@ def _threads(section: Section, config: Config) -> float | None:
     order, indices = config.pick((100, (20, 20, 20, 20, 10, 10)), (12, (2, 2, 2, 2, 2, 2)))
     code = _SCRIPT.format(frames=frames, samples=samples, order=order, indices=indices)
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    results = {}
-    for label, extra in (("default", {}), ("one", {"OPENBLAS_NUM_THREADS": "1"})):
-        environment = {key: value for key, value in config.environment.items()}
-        for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-            environment.pop(variable, None)
-        environment.update(extra)
-        environment["PYTHONPATH"] = os.pathsep.join(
-            [root, *filter(None, [environment.get("PYTHONPATH")])]
-        )
-        result = last_json_line(code, environment, timeout=600, cwd=root)
-        if result is None:
-            return None
-        results[label] = result
+    results: dict[str, dict[str, float]] = {"default": {}, "one": {}}
+    # alternating rounds, best per call: other jobs on the machine then weigh on both alike
+    for _ in range(config.pick(3, 1)):
+        for label, extra in (("default", {}), ("one", {"OPENBLAS_NUM_THREADS": "1"})):
+            environment = {key: value for key, value in config.environment.items()}
+            for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+                environment.pop(variable, None)
+            environment.update(extra)
+            environment["PYTHONPATH"] = os.pathsep.join(
+                [root, *filter(None, [environment.get("PYTHONPATH")])]
+            )
+            result = last_json_line(code, environment, timeout=600, cwd=root)
+            if result is None:
+                return None
+            for key, value in result.items():
+                results[label][key] = min(results[label].get(key, float("inf")), value)
     rows, worst = [], 0.0
     for key, what in (
         ("chain", "20 ms chain"),
@@ -352,7 +361,8 @@ def _threads(section: Section, config: Config) -> float | None:
         rows.append([what, seconds(default), seconds(one), f"{default / one:.2f}x"])
     section.text(
         "A user script in fresh processes: BLAS library default threads (no limit set by "
-        "the user) against `OPENBLAS_NUM_THREADS=1`, best of 3-20 calls each:"
+        "the user) against `OPENBLAS_NUM_THREADS=1`, three alternating rounds of each, best "
+        "of 3-20 calls per round, the best round:"
     )
     section.table(["call", "default threads", "one thread", "ratio"], rows)
     return worst
@@ -420,18 +430,29 @@ def run(config: Config) -> Section:
     threads = _threads(section, config)
     if config.quick:
         return section
+    # per-frame growth from 10^6 to 10^7 over that of the write limit itself: returned
+    # arrays above 32 MiB are fresh pages from the kernel (glibc's largest mmap threshold),
+    # smaller ones reuse freed heap, so filling them alone costs ~2x more per element
+    scaling = []  # (scaled, raw, the write limit's own) per-frame growth
+    for ratio, per, small, large in (
+        (input_ratio, input_per_frame, ("move", 10**6), ("move", 10**7)),
+        (input_ratio, input_per_frame, ("long move", 10**6), ("long move", 10**7)),
+        (sim_ratio, sim_per_sample, 2 * 10**6, 10**7),
+    ):
+        raw, scaled = per[large] / per[small], ratio[large] / ratio[small]
+        scaling.append((scaled, raw, raw / scaled))
     section.targets += [
         Target(
             "ff.input, 10^6 frames, over its write limit",
-            f"{input_ratio[10**6]:.1f}x",
+            f"{input_ratio['move', 10**6]:.1f}x",
             f"<= {INPUT_RATIO:g}x",
-            input_ratio[10**6] <= INPUT_RATIO,
+            input_ratio["move", 10**6] <= INPUT_RATIO,
         ),
         Target(
             "ff.input, 10^6 frames inside one long move (every frame solved)",
-            f"{input_ratio['long move']:.1f}x",
+            f"{input_ratio['long move', 10**6]:.1f}x",
             f"<= {INPUT_RATIO:g}x",
-            input_ratio["long move"] <= INPUT_RATIO,
+            input_ratio["long move", 10**6] <= INPUT_RATIO,
         ),
         Target(
             "simulate, 2x10^6 samples, over its write limit",
@@ -440,21 +461,20 @@ def run(config: Config) -> Section:
             sim_ratio[2 * 10**6] <= SIMULATE_RATIO,
         ),
         Target(
-            "peak memory over the returned arrays (ff.input 10^6, simulate 2x10^6)",
-            f"{input_peak[10**6]:.2f}x, {sim_peak[2 * 10**6]:.2f}x",
+            "peak memory over the returned arrays (ff.input 10^6, long move, simulate 2x10^6)",
+            f"{input_peak['move', 10**6]:.2f}x, {input_peak['long move', 10**6]:.2f}x, "
+            f"{sim_peak[2 * 10**6]:.2f}x",
             f"<= {MEMORY_RATIO:g}x",
-            max(input_peak[10**6], sim_peak[2 * 10**6]) <= MEMORY_RATIO,
+            max(input_peak["move", 10**6], input_peak["long move", 10**6], sim_peak[2 * 10**6])
+            <= MEMORY_RATIO,
         ),
         Target(
-            "per-frame time at 10^7 over 10^6 (ff.input; simulate per sample vs 2x10^6)",
-            f"{input_per_frame[10**7] / input_per_frame[10**6]:.2f}x, "
-            f"{sim_per_sample[10**7] / sim_per_sample[2 * 10**6]:.2f}x",
+            "per-frame time at 10^7 over 10^6, as multiples of the write limit at each size "
+            "(ff.input; long move; simulate per sample vs 2x10^6); in brackets the raw "
+            "per-frame ratio, and the write limit's own",
+            ", ".join(f"{scaled:.2f}x ({raw:.2f}x; {own:.2f}x)" for scaled, raw, own in scaling),
             f"<= {SCALING_RATIO:g}x",
-            max(
-                input_per_frame[10**7] / input_per_frame[10**6],
-                sim_per_sample[10**7] / sim_per_sample[2 * 10**6],
-            )
-            <= SCALING_RATIO,
+            max(scaled for scaled, _, _ in scaling) <= SCALING_RATIO,
         ),
         Target(
             "frame error of the chunked ff.input vs one backward-stable solve",

@@ -54,10 +54,11 @@ def test_quick_benchmark_run_writes_results(tmp_path):
     simulation = text.split("## Simulation", 1)[1].split("\n## ", 1)[0]
     sim_rows = [line for line in simulation.splitlines() if line.startswith("| 10^3 |")]
     assert sim_rows and "e-1" in sim_rows[-1]
-    # the hot paths: every index choice, both realizations, in the frame-exactness table
+    # the hot paths: every index choice, both realizations, in the two frame-exactness
+    # tables (the 20 ms move, one long move)
     hot = text.split("## Hot paths", 1)[1]
     exactness = [line for line in hot.splitlines() if line.startswith(("| physical", "| balanced"))]
-    assert len(exactness) == 10 and all(line.rstrip(" |").endswith("ok") for line in exactness)
+    assert len(exactness) == 20 and all(line.rstrip(" |").endswith("ok") for line in exactness)
     assert "write limit" in hot and "default threads" in hot
 
 
