@@ -32,6 +32,7 @@ they are inside, ``delay_alignment="clock"`` does exactly that, for a fixed cont
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import warnings
@@ -60,6 +61,12 @@ from mrff.numerics.delay import (
     clock_aligned_input,
     delay_alignment_value,
     without_delay,
+)
+from mrff.numerics.frame_polynomials import (
+    exponential_minus_identity,
+    polynomial_extremes,
+    shift_difference,
+    write_frames,
 )
 from mrff.numerics.recursion import one_blas_thread
 from mrff.numerics.staircase import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
@@ -118,6 +125,17 @@ _INDEPENDENCE_FACTOR = 100.0
 #: Bytes of the per-chunk work arrays of :meth:`MultirateFeedforward.input`: frames are
 #: processed in chunks whose operands stay in the L2 cache (about 1 MB in all).
 _CHUNK_BYTES = 1024 * 1024
+
+#: Fewest frames inside one polynomial sub-interval of ``x_d`` that
+#: :meth:`MultirateFeedforward.input` solves as one polynomial (a few solves and root
+#: findings, ~0.5 ms) instead of frame by frame (~0.2 us a frame).
+_POLYNOMIAL_RUN_FRAMES = 2048
+
+#: Largest ``max |B| |u| / max |x_d|`` over a run of frames for which
+#: :meth:`MultirateFeedforward.input` solves the run as one polynomial; above it (index
+#: choices whose sub-interval inputs cancel, which warn from
+#: :data:`INPUT_AMPLIFICATION_THRESHOLD` on) the run is solved frame by frame.
+_POLYNOMIAL_RUN_AMPLIFICATION = 1e3
 
 #: Size of the block :func:`_repeat_row` copies along a steady tail (fits the L2 cache).
 _REPEAT_BYTES = 256 * 1024
@@ -195,6 +213,30 @@ def _repeat_row(rows: np.ndarray) -> None:
         more = min(block, total - filled)
         rows[filled : filled + more] = rows[:more]
         filled += more
+
+
+def _frame_at_or_after(instant: float, t0: float, T_f: float, first: int) -> int:
+    """Smallest ``i >= 0`` with ``t0 + (first + i) T_f >= instant``, on the frame grid as
+    it rounds."""
+    i = max(0, math.ceil((instant - t0) / T_f) - first)
+    while i > 0 and t0 + float(first + i - 1) * T_f >= instant:
+        i -= 1
+    while t0 + float(first + i) * T_f < instant:
+        i += 1
+    return i
+
+
+def _polynomial_runs(breaks: np.ndarray, t0: float, T_f: float, first: int, frames: int):
+    """Runs ``(begin, stop, piece)`` of frames ``1 <= i < frames`` whose instants ``t_i``
+    and ``t_{i+1}`` both lie in the sub-interval ``[x_piece, x_piece+1)`` of ``x_d``, at
+    least :data:`_POLYNOMIAL_RUN_FRAMES` long (frame 0 is the rest start)."""
+    runs = []
+    for piece in range(breaks.size - 1):
+        begin = max(1, _frame_at_or_after(float(breaks[piece]), t0, T_f, first))
+        stop = min(frames, _frame_at_or_after(float(breaks[piece + 1]), t0, T_f, first) - 1)
+        if stop - begin >= _POLYNOMIAL_RUN_FRAMES:
+            runs.append((begin, stop, piece))
+    return runs
 
 
 def _check_indices(indices, n: int, m: int) -> tuple[int, ...]:
@@ -1034,7 +1076,26 @@ class MultirateFeedforward:
                 steady -= 1  # guard the ceil against round-off, on the frame grid itself
             while steady < frames and t0 + float(first + steady) * T_f < end:
                 steady += 1
-        spans = [(begin, min(begin + chunk, steady)) for begin in range(0, steady, chunk)]
+        # runs of frames inside one polynomial sub-interval of x_d: eq. (44) solved once
+        # for the whole run (mrff.numerics.frame_polynomials), the rest frame by frame
+        runs = []
+        if isinstance(state_trajectory, StateTrajectory) and state_trajectory._fast is None:
+            runs = _polynomial_runs(state_trajectory._poly.x, t0, T_f, first, steady)
+        accepted, fused_high, fused_low = [], np.zeros(n), np.zeros(n)
+        if runs:
+            accepted, fused_high, fused_low, size = self._polynomial_runs(
+                state_trajectory._poly, runs, first, t0
+            )
+            trajectory_size = max(trajectory_size, size)
+        spans = []
+        previous = 0
+        for begin, stop, coefficients, origin in accepted:
+            spans += [(row, min(row + chunk, begin)) for row in range(previous, begin, chunk)]
+            previous = stop
+            write_frames(
+                grid[begin:stop], coefficients, (first + begin, first + stop), T_f, t0, origin
+            )
+        spans += [(row, min(row + chunk, steady)) for row in range(previous, steady, chunk)]
         if steady < frames:
             spans.append((steady, steady + 1))  # one frame of the steady tail, copied below
         for begin, stop in spans:
@@ -1077,8 +1138,77 @@ class MultirateFeedforward:
                 target[...] = gathered[:, :count].T
         if steady + 1 < frames:
             _repeat_row(grid[steady:])  # the steady tail: block copies of its first frame
-        largest_high, largest_low = high.max(axis=1), low.min(axis=1)
+        largest_high = np.maximum(high.max(axis=1), fused_high)
+        largest_low = np.minimum(low.min(axis=1), fused_low)
         return values, np.maximum(largest_high, -largest_low), float(trajectory_size)
+
+    @functools.cached_property
+    def _exp_minus_identity(self) -> np.ndarray:
+        """``A - I``, accurate relative to itself (for :meth:`_polynomial_run`)."""
+        return read_only(exponential_minus_identity(np.asarray(self.plant.A, float), self.T_f))
+
+    def _polynomial_runs(self, polynomial, runs, first: int, t0: float):
+        """Eq. (44) for the frames of each run inside one sub-interval of ``x_d`` (a PPoly):
+        the lifted input is a polynomial of the frame instant, its coefficients
+        ``degree + 1`` solves with the equilibrated ``B`` per run, all in one call
+        (:mod:`mrff.numerics.frame_polynomials`).
+
+        Returns
+        -------
+        accepted : list of (begin, stop, coefficients, origin)
+            The runs to write, with the coefficients of their unlifted held values
+            (``(degree + 1, N m)``, eq. 47) in ``tau = t - origin``. A run is left out
+            (solved frame by frame) if its inputs move the state through ``B`` more than
+            :data:`_POLYNOMIAL_RUN_AMPLIFICATION` times ``max |x_d|``: their solve
+            residuals, ``~eps |B| |u|``, are smooth along a run and would add up
+            coherently, where frame by frame they add up like a random walk.
+        high, low : ndarray of shape (n,)
+            Largest and smallest lifted input per entry over the accepted runs.
+        size : float
+            ``max |x_d|`` over them (extremes of the continuous polynomials over the runs'
+            instants, which bound those at the frame instants).
+        """
+        n, T_f = self.n_states, self.T_f
+        pieces = [piece for _, _, piece in runs]
+        local = polynomial.c[::-1][:, pieces, :]  # lowest power first, (degree + 1, runs, n)
+        order = local.shape[0]
+        right = shift_difference(local.reshape(order, -1), T_f).reshape(local.shape)
+        right -= local @ self._exp_minus_identity.T
+        # (D^-1 B E) (E^-1 g) = D^-1 r, as for every frame; all runs' coefficients at once
+        stacked = (right * self._row_scale).reshape(-1, n).T
+        solved = scipy.linalg.lu_solve(self._lu, stacked, check_finite=False)
+        lifted = (solved * self._column_scale[:, None]).T.reshape(order, len(runs), n)
+        if not np.isfinite(lifted).all():
+            raise NonFiniteError(
+                "the feedforward is not finite (it overflows a float): the reference's "
+                "derivatives or the plant's scale exceed the float range; rescale the "
+                "plant's units or use a longer, gentler reference"
+            )
+        origins = polynomial.x[pieces].astype(float)
+        starts = np.array([first + begin for begin, _, _ in runs], dtype=float)
+        stops = np.array([first + stop for _, stop, _ in runs], dtype=float)
+        low = (t0 + starts * T_f) - origins
+        high = (t0 + stops * T_f) - origins  # the last frame's following instant
+        # the inputs' extremes over the states' interval (one frame longer): still a bound
+        both = np.concatenate([lifted, local], axis=2).reshape(order, -1)
+        top, bottom = polynomial_extremes(both, np.repeat(low, 2 * n), np.repeat(high, 2 * n))
+        top, bottom = top.reshape(len(runs), 2 * n), bottom.reshape(len(runs), 2 * n)
+        sizes = np.maximum(top[:, n:].max(axis=1), -bottom[:, n:].min(axis=1))
+        moved = (np.maximum(top[:, :n], -bottom[:, :n]) @ np.abs(self.B).T).max(axis=1)
+        keep = (sizes > 0.0) & (moved <= _POLYNOMIAL_RUN_AMPLIFICATION * sizes)
+        extended = np.zeros((order, len(runs), n + 1))  # entry n: unused inputs (sigma_l = 0)
+        extended[:, :, :n] = lifted
+        slots = self._slots.reshape(-1)
+        accepted = [
+            (begin, stop, np.ascontiguousarray(extended[:, k, slots]), float(origins[k]))
+            for k, (begin, stop, _) in enumerate(runs)
+            if keep[k]
+        ]
+        if not keep.any():
+            return accepted, np.zeros(n), np.zeros(n), 0.0
+        high_inputs = np.maximum(top[keep, :n].max(axis=0), 0.0)
+        low_inputs = np.minimum(bottom[keep, :n].min(axis=0), 0.0)
+        return accepted, high_inputs, low_inputs, float(sizes[keep].max())
 
     def _warn_if_inputs_cancel(self, lifted: np.ndarray, desired: np.ndarray) -> None:
         """Warn when the inputs move the state far more than the trajectory itself does
