@@ -207,3 +207,16 @@ def test_the_amplification_warning_sees_the_runs(stage_plant):
     instants = t0 + np.arange(first, last + 1) * design.T_f
     sampled = np.abs(trajectory(instants)).max()
     assert sampled * (1 - 1e-12) <= size <= sampled * (1 + 1e-3)
+
+
+def test_a_design_used_on_a_long_move_pickles_and_gives_the_same_input(stage_plant):
+    import pickle
+
+    design = mrff.MultirateFeedforward(stage_plant, T_u=200e-6)
+    frames = 6_000
+    move = mrff.point_to_point([1e-4, 1e-4], frames * design.T_f, names=["x_m", "theta_y"])
+    trajectory = mrff.state_trajectory(stage_plant, move)
+    signal = design.input(trajectory, duration=frames * design.T_f)  # fills the caches
+    copy = pickle.loads(pickle.dumps(design))
+    again = copy.input(trajectory, duration=frames * design.T_f)
+    np.testing.assert_array_equal(again.values, signal.values)

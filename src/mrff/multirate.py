@@ -78,7 +78,7 @@ from mrff.plant import (
     same_realization,
     zoh_matrices,
 )
-from mrff.signal import FeedforwardSignal, input_delay_value, sample_index
+from mrff.signal import FeedforwardSignal, input_delay_value
 from mrff.state_trajectory import StateTrajectory, _finite
 
 if TYPE_CHECKING:  # python-control loads only when a plant is built
@@ -213,6 +213,25 @@ def _repeat_row(rows: np.ndarray) -> None:
         more = min(block, total - filled)
         rows[filled : filled + more] = rows[:more]
         filled += more
+
+
+#: Attributes :class:`MultirateFeedforward` computes on first use (functools.cached_property);
+#: they are not pickled.
+_CACHED_ATTRIBUTES = frozenset({"_substitution", "_exp_minus_identity"})
+
+
+def _same_matrices(first, second) -> bool:
+    """The same python-control object, or bitwise the same four matrices: the cheap
+    sufficient test for :func:`mrff.plant.same_realization` on normalized plants."""
+    if first is second:
+        return True
+    try:
+        return all(
+            np.array_equal(np.asarray(getattr(first, name)), np.asarray(getattr(second, name)))
+            for name in "ABCD"
+        )
+    except (AttributeError, TypeError, ValueError):
+        return False
 
 
 def _frame_at_or_after(instant: float, t0: float, T_f: float, first: int) -> int:
@@ -797,7 +816,11 @@ class MultirateFeedforward:
             (list(plant.input_labels), list(plant.output_labels), list(plant.state_labels)),
             plant.name,
         )
-        state = {key: value for key, value in self.__dict__.items() if key != "plant"}
+        state = {
+            key: value
+            for key, value in self.__dict__.items()
+            if key != "plant" and key not in _CACHED_ATTRIBUTES  # recomputed on demand
+        }
         return (_restore_design, (data, state))
 
     # ---- derived quantities ------------------------------------------------------------
@@ -922,7 +945,11 @@ class MultirateFeedforward:
         t0 = float(state_trajectory.reference.start)
         start = float(state_trajectory.start)
         T_f = self.T_f
-        first = int(sample_index(np.array([start]), t0, T_f)[0])
+        first = math.floor((start - t0) / T_f)  # corrected on the grid as sample_index does
+        if start < t0 + first * T_f:
+            first -= 1
+        elif start >= t0 + (first + 1) * T_f:
+            first += 1
         last = math.ceil(duration / T_f)
         if (last - 1) * T_f >= duration:  # guard the ceil against round-off upward
             last -= 1
@@ -977,7 +1004,9 @@ class MultirateFeedforward:
                 "state_trajectory must be a StateTrajectory (mrff.state_trajectory(plant, "
                 f"reference)), got {type(state_trajectory).__name__}"
             )
-        if not same_realization(state_trajectory.plant, self.plant):
+        if not _same_matrices(state_trajectory.plant, self.plant) and not same_realization(
+            state_trajectory.plant, self.plant
+        ):
             raise RealizationMismatchError(
                 "state_trajectory was built for another realization than this design; build "
                 "both from the same plant object (x_d must be in the design's coordinates)"
@@ -1038,18 +1067,7 @@ class MultirateFeedforward:
             def evaluate(instants):
                 return np.asarray(state_trajectory(instants), dtype=float)
 
-        factors, pivots = self._lu
-        # B = D P L U E^-1 (the equilibrated LU, D and E powers of two) is B = P Lf Uf with
-        # Lf = (P^T D P) L and Uf = U E^-1: power-of-two scalings of the factors, so the
-        # substitutions round exactly as with the scaled system (D^-1 B E) (E^-1 u) = D^-1 r
-        order = np.arange(n)
-        for i, j in enumerate(pivots):  # LAPACK's row interchanges as one permutation
-            order[i], order[j] = order[j], order[i]
-        lower = np.tril(factors, -1) + np.eye(n)
-        lower *= (1.0 / self._row_scale[order])[:, None]
-        upper = np.triu(factors) * self._column_scale[None, :] ** -1.0
-        permuted_A = self.A[order]  # P^T A, exact
-        trsm = scipy.linalg.blas.get_blas_funcs("trsm", (factors,))
+        order, lower, upper, permuted_A, trsm = self._substitution
         slots = self._slots.reshape(-1)
         columns = slots.size  # N m held values per frame
         values = np.empty((frames * N, m))
@@ -1079,7 +1097,11 @@ class MultirateFeedforward:
         # runs of frames inside one polynomial sub-interval of x_d: eq. (44) solved once
         # for the whole run (mrff.numerics.frame_polynomials), the rest frame by frame
         runs = []
-        if isinstance(state_trajectory, StateTrajectory) and state_trajectory._fast is None:
+        if (
+            steady > _POLYNOMIAL_RUN_FRAMES
+            and isinstance(state_trajectory, StateTrajectory)
+            and state_trajectory._fast is None
+        ):
             runs = _polynomial_runs(state_trajectory._poly.x, t0, T_f, first, steady)
         accepted, fused_high, fused_low = [], np.zeros(n), np.zeros(n)
         if runs:
@@ -1141,6 +1163,27 @@ class MultirateFeedforward:
         largest_high = np.maximum(high.max(axis=1), fused_high)
         largest_low = np.minimum(low.min(axis=1), fused_low)
         return values, np.maximum(largest_high, -largest_low), float(trajectory_size)
+
+    @functools.cached_property
+    def _substitution(self):
+        """The factors :meth:`_frame_inputs` substitutes with, made once per design.
+
+        ``B = D P L U E^-1`` (the equilibrated LU, ``D`` and ``E`` powers of two) is
+        ``B = P Lf Uf`` with ``Lf = (P^T D P) L`` and ``Uf = U E^-1``: power-of-two scalings
+        of the factors, so the substitutions round exactly as with the scaled system
+        ``(D^-1 B E) (E^-1 u) = D^-1 r``. Returns ``(order, Lf, Uf, P^T A, trsm)``.
+        """
+        n = self.n_states
+        factors, pivots = self._lu
+        order = np.arange(n)
+        for i, j in enumerate(pivots):  # LAPACK's row interchanges as one permutation
+            order[i], order[j] = order[j], order[i]
+        lower = np.tril(factors, -1) + np.eye(n)
+        lower *= (1.0 / self._row_scale[order])[:, None]
+        upper = np.triu(factors) * self._column_scale[None, :] ** -1.0
+        permuted_A = self.A[order]  # P^T A, exact
+        trsm = scipy.linalg.blas.get_blas_funcs("trsm", (factors,))
+        return order, read_only(lower), read_only(upper), read_only(permuted_A), trsm
 
     @functools.cached_property
     def _exp_minus_identity(self) -> np.ndarray:
