@@ -213,10 +213,11 @@ def test_a_design_used_on_a_long_move_pickles_and_gives_the_same_input(stage_pla
     import pickle
 
     design = mrff.MultirateFeedforward(stage_plant, T_u=200e-6)
-    frames = 6_000
+    frames = 12_000  # sub-intervals of 2400 frames: solved as runs
     move = mrff.point_to_point([1e-4, 1e-4], frames * design.T_f, names=["x_m", "theta_y"])
     trajectory = mrff.state_trajectory(stage_plant, move)
     signal = design.input(trajectory, duration=frames * design.T_f)  # fills the caches
+    assert {"_substitution", "_exp_minus_identity"} <= set(vars(design))
     copy = pickle.loads(pickle.dumps(design))
     again = copy.input(trajectory, duration=frames * design.T_f)
     np.testing.assert_array_equal(again.values, signal.values)
