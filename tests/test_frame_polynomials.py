@@ -221,3 +221,19 @@ def test_a_design_used_on_a_long_move_pickles_and_gives_the_same_input(stage_pla
     copy = pickle.loads(pickle.dumps(design))
     again = copy.input(trajectory, duration=frames * design.T_f)
     np.testing.assert_array_equal(again.values, signal.values)
+
+
+@pytest.mark.parametrize("huge", [{0: np.inf}, {-1: np.finfo(float).max, -2: 1e308}])
+def test_x_d_that_overflows_inside_the_move_is_still_refused(stage_plant, huge):
+    """x_d(t) skips the pass over its values inside the polynomial part only when the
+    coefficients bound them far below the float range; otherwise it checks them."""
+    from mrff.errors import NonFiniteError
+
+    move = mrff.point_to_point([1e-4, 1e-4], 0.02, names=["x_m", "theta_y"])
+    trajectory = mrff.state_trajectory(stage_plant, move)
+    instants = np.linspace(move.start, move.end, 5000, endpoint=False)
+    assert np.isfinite(trajectory(instants)).all()
+    for power, value in huge.items():  # an infinite coefficient, or finite ones whose
+        trajectory._poly.c[power, 2, 1] = value  # sum overflows, in one sub-interval
+    with pytest.raises(NonFiniteError, match="x_d is not finite"):
+        trajectory(instants)

@@ -915,10 +915,32 @@ class StateTrajectory:
         if t.size > 1 and np.any(t[1:] < t[:-1]):
             order = np.argsort(t, kind="stable")
             result = np.empty((t.size, self.n_states))
-            result[order] = self._sorted(t[order], derivative)
-        else:
-            result = self._sorted(t, derivative)
-        return _finite(result, "x_d'" if derivative else "x_d")
+            result[order] = self._checked(t[order], self._sorted(t[order], derivative), derivative)
+            return result
+        return self._checked(t, self._sorted(t, derivative), derivative)
+
+    def _checked(self, t: np.ndarray, values: np.ndarray, derivative: int) -> np.ndarray:
+        """``values`` at the sorted ``t``, or NonFiniteError (:func:`_finite`). Inside the
+        polynomial part (no fast zero dynamics) no pass over the values is needed when
+        ``sum_q |c_q| w^q``, which bounds every term and partial sum of each sub-interval
+        of width ``w``, is far below the float range: only the rest is checked."""
+        name = "x_d'" if derivative else "x_d"
+        polynomial = self._poly_derivative if derivative else self._poly
+        breakpoints = self._breakpoints
+        covered = polynomial.x[0] <= breakpoints[0] and polynomial.x[-1] >= breakpoints[-1]
+        if self._fast is not None or values.shape[0] < 1024 or not covered:
+            return _finite(values, name)
+        widths = np.diff(polynomial.x)
+        order = polynomial.c.shape[0]
+        powers = widths[None, :] ** np.arange(order - 1, -1, -1, dtype=float)[:, None]
+        with np.errstate(over="ignore", invalid="ignore"):
+            bound = (np.abs(polynomial.c) * powers[:, :, None]).sum(axis=0).max(initial=0.0)
+        if not bound < 1e300:
+            return _finite(values, name)
+        first, last = np.searchsorted(t, [breakpoints[0], breakpoints[-1]])
+        _finite(values[:first], name)
+        _finite(values[last:], name)
+        return values
 
     def _sorted(self, t: np.ndarray, derivative: int) -> np.ndarray:
         """``x_d`` (or ``x_d'``) at nondecreasing instants: contiguous runs before the
