@@ -235,5 +235,5 @@ def test_x_d_that_overflows_inside_the_move_is_still_refused(stage_plant, huge):
     assert np.isfinite(trajectory(instants)).all()
     for power, value in huge.items():  # an infinite coefficient, or finite ones whose
         trajectory._poly.c[power, 2, 1] = value  # sum overflows, in one sub-interval
-    with pytest.raises(NonFiniteError, match="x_d is not finite"):
+    with pytest.raises(NonFiniteError, match="x_d is not finite"), np.errstate(over="ignore"):
         trajectory(instants)
