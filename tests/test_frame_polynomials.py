@@ -237,3 +237,16 @@ def test_x_d_that_overflows_inside_the_move_is_still_refused(stage_plant, huge):
         trajectory._poly.c[power, 2, 1] = value  # sum overflows, in one sub-interval
     with pytest.raises(NonFiniteError, match="x_d is not finite"), np.errstate(over="ignore"):
         trajectory(instants)
+
+
+@pytest.mark.parametrize("count", [0, 1, 2, 4095, 4096, 4097, 100_003])
+@pytest.mark.parametrize("width", [1, 4, 9])
+def test_fill_rows_writes_the_row_everywhere(count, width):
+    from mrff.numerics.rows import fill_rows
+
+    rows = np.full((count, width), np.nan)
+    value = np.arange(1.0, width + 1.0)
+    fill_rows(rows, value)
+    np.testing.assert_array_equal(rows, np.broadcast_to(value, rows.shape))
+    fill_rows(rows, 0.0)
+    assert not rows.any()

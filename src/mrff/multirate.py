@@ -69,6 +69,7 @@ from mrff.numerics.frame_polynomials import (
     write_frames,
 )
 from mrff.numerics.recursion import one_blas_thread
+from mrff.numerics.rows import repeat_row
 from mrff.numerics.staircase import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
 from mrff.plant import (
     PlantLike,
@@ -137,9 +138,6 @@ _POLYNOMIAL_RUN_FRAMES = 2048
 #: :data:`INPUT_AMPLIFICATION_THRESHOLD` on) the run is solved frame by frame.
 _POLYNOMIAL_RUN_AMPLIFICATION = 1e3
 
-#: Size of the block :func:`_repeat_row` copies along a steady tail (fits the L2 cache).
-_REPEAT_BYTES = 256 * 1024
-
 #: Candidate index tuples admissible_indices evaluates for small plants (whole frame
 #: lengths N, shortest first, are added while they fit; see ``_candidate_budget``).
 _MAX_CANDIDATES = 2_000
@@ -198,23 +196,6 @@ class IndexChoices(list):
 
 
 # ---- lifting ----------------------------------------------------------------------------
-def _repeat_row(rows: np.ndarray) -> None:
-    """``rows[1:] = rows[0]`` by contiguous block copies: the row is doubled up to a block
-    of about :data:`_REPEAT_BYTES` (it stays in the cache), then the block is copied along.
-    Broadcasting a short row row by row is ~10x slower than writing the memory."""
-    total = rows.shape[0]
-    filled = 1
-    block = max(1, _REPEAT_BYTES // max(rows[0].nbytes, 1))
-    while filled < min(block, total):
-        more = min(filled, total - filled)
-        rows[filled : filled + more] = rows[:more]
-        filled += more
-    while filled < total:
-        more = min(block, total - filled)
-        rows[filled : filled + more] = rows[:more]
-        filled += more
-
-
 #: Attributes :class:`MultirateFeedforward` computes on first use (functools.cached_property);
 #: they are not pickled.
 _CACHED_ATTRIBUTES = frozenset({"_substitution", "_exp_minus_identity"})
@@ -1159,7 +1140,7 @@ class MultirateFeedforward:
                 np.take(lifted[:, :count], slots, axis=0, out=gathered[:, :count], mode="clip")
                 target[...] = gathered[:, :count].T
         if steady + 1 < frames:
-            _repeat_row(grid[steady:])  # the steady tail: block copies of its first frame
+            repeat_row(grid[steady:])  # the steady tail: block copies of its first frame
         largest_high = np.maximum(high.max(axis=1), fused_high)
         largest_low = np.minimum(low.min(axis=1), fused_low)
         return values, np.maximum(largest_high, -largest_low), float(trajectory_size)

@@ -59,6 +59,7 @@ from mrff.errors import (
 )
 from mrff.numerics.allocation import allocation_matrix
 from mrff.numerics.propagator import Propagator
+from mrff.numerics.rows import fill_rows
 from mrff.numerics.staircase import Core, canonical_core, check_plant, svd_core, zero_scale
 from mrff.plant import PlantLike, as_plant, plant_matrices
 from mrff.reference import Reference, match_outputs
@@ -948,8 +949,8 @@ class StateTrajectory:
         breakpoints = self._breakpoints
         result = np.empty((t.size, self.n_states))
         early, first, last = np.searchsorted(t, [self.start, breakpoints[0], breakpoints[-1]])
-        result[:first] = 0.0 if derivative else self._x_initial
-        result[last:] = 0.0 if derivative else self._x_final
+        fill_rows(result[:first], 0.0 if derivative else self._x_initial)
+        fill_rows(result[last:], 0.0 if derivative else self._x_final)
         if last > first:
             polynomial = self._poly_derivative if derivative else self._poly
             _evaluate_pieces(polynomial, t, first, last, result)
