@@ -207,3 +207,46 @@ def test_the_amplification_warning_sees_the_runs(stage_plant):
     instants = t0 + np.arange(first, last + 1) * design.T_f
     sampled = np.abs(trajectory(instants)).max()
     assert sampled * (1 - 1e-12) <= size <= sampled * (1 + 1e-3)
+
+
+def test_a_design_used_on_a_long_move_pickles_and_gives_the_same_input(stage_plant):
+    import pickle
+
+    design = mrff.MultirateFeedforward(stage_plant, T_u=200e-6)
+    frames = 12_000  # sub-intervals of 2400 frames: solved as runs
+    move = mrff.point_to_point([1e-4, 1e-4], frames * design.T_f, names=["x_m", "theta_y"])
+    trajectory = mrff.state_trajectory(stage_plant, move)
+    signal = design.input(trajectory, duration=frames * design.T_f)  # fills the caches
+    assert {"_substitution", "_exp_minus_identity"} <= set(vars(design))
+    copy = pickle.loads(pickle.dumps(design))
+    again = copy.input(trajectory, duration=frames * design.T_f)
+    np.testing.assert_array_equal(again.values, signal.values)
+
+
+@pytest.mark.parametrize("huge", [{0: np.inf}, {-1: np.finfo(float).max, -2: 1e308}])
+def test_x_d_that_overflows_inside_the_move_is_still_refused(stage_plant, huge):
+    """x_d(t) skips the pass over its values inside the polynomial part only when the
+    coefficients bound them far below the float range; otherwise it checks them."""
+    from mrff.errors import NonFiniteError
+
+    move = mrff.point_to_point([1e-4, 1e-4], 0.02, names=["x_m", "theta_y"])
+    trajectory = mrff.state_trajectory(stage_plant, move)
+    instants = np.linspace(move.start, move.end, 5000, endpoint=False)
+    assert np.isfinite(trajectory(instants)).all()
+    for power, value in huge.items():  # an infinite coefficient, or finite ones whose
+        trajectory._poly.c[power, 2, 1] = value  # sum overflows, in one sub-interval
+    with pytest.raises(NonFiniteError, match="x_d is not finite"), np.errstate(over="ignore"):
+        trajectory(instants)
+
+
+@pytest.mark.parametrize("count", [0, 1, 2, 4095, 4096, 4097, 100_003])
+@pytest.mark.parametrize("width", [1, 4, 9])
+def test_fill_rows_writes_the_row_everywhere(count, width):
+    from mrff.numerics.rows import fill_rows
+
+    rows = np.full((count, width), np.nan)
+    value = np.arange(1.0, width + 1.0)
+    fill_rows(rows, value)
+    np.testing.assert_array_equal(rows, np.broadcast_to(value, rows.shape))
+    fill_rows(rows, 0.0)
+    assert not rows.any()
