@@ -62,12 +62,18 @@ from mrff.numerics.delay import (
     without_delay,
 )
 from mrff.numerics.recursion import one_blas_thread
-from mrff.numerics.staircase import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
+from mrff.numerics.staircase import (
+    CONTROLLABILITY_RTOL,
+    Balancing,
+    Memo,
+    balance,
+    content_key,
+    uncontrollable_modes,
+)
 from mrff.plant import (
     PlantLike,
-    as_plant,
+    _plant_and_matrices,
     check_period,
-    plant_matrices,
     same_realization,
     zoh_matrices,
 )
@@ -485,10 +491,10 @@ def admissible_indices(plant: PlantLike, *, T_u: float) -> IndexChoices:
     (0, 4) in physical coordinates, and 5.3e6, 2.3e6, 1.2e3, 1.3e5 and 7.5e7 in the
     balanced realization: (2, 2) is first in both.
     """
-    continuous = as_plant(plant)
+    _, (A, B, C, _) = _plant_and_matrices(plant)
     T_u = positive_scalar(T_u, "T_u", unit="s")
-    A, B, C, _ = plant_matrices(continuous)
-    return _admissible(A, B, balance(A, B, C), T_u)
+    plant_key = (content_key(A, B, C), float(T_u))
+    return IndexChoices(_admissible_choices(A, B, C, T_u, plant_key))
 
 
 def _admissible(
@@ -565,6 +571,118 @@ def _check_controllable(balanced: Balancing) -> None:
 
 
 # ---- the design --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Design:
+    """The plant-level part of a :class:`MultirateFeedforward` (every array read-only):
+    what :func:`_designed` computes for one plant, ``T_u`` and index choice."""
+
+    indices: tuple[int, ...]
+    samples_per_frame: int
+    A: np.ndarray
+    B: np.ndarray
+    condition_number: float
+    lu: tuple[np.ndarray, np.ndarray]
+    rows: np.ndarray
+    columns: np.ndarray
+    slots: np.ndarray
+
+
+#: The designs of the last few plants (:class:`_Design`), keyed by the exact bytes of
+#: ``A, B, C`` (``C`` decides the balancing the admissibility tests use), ``T_u`` and the
+#: indices given (None: the default choice).
+_DESIGNS = Memo(8)
+
+#: The admissible index choices of the last few plants (:func:`_admissible`), keyed like
+#: :data:`_DESIGNS` without the indices.
+_CHOICES = Memo(8)
+
+
+def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _Design:
+    """The lifted ``A``, ``B`` and the factors of eq. (44) for checked ``indices`` (None:
+    the first admissible choice), from :data:`_DESIGNS` for a plant designed before (the
+    same matrices bit for bit, ``T_u`` and indices).
+
+    Raises
+    ------
+    InadmissibleIndicesError, FrameError, UnsupportedPlantError, ParameterError,
+    NonFiniteError
+        As :class:`MultirateFeedforward` (nothing is stored for a refused plant).
+    """
+    plant_key = (content_key(A_c, B_c, C_c), float(T_u))
+    key = (*plant_key, indices)
+    design = _DESIGNS.get(key)
+    if design is not None:
+        return design
+    n = A_c.shape[0]
+    balanced = balance(A_c, B_c, C_c)
+    lifter = _Lifter(A_c, B_c, T_u)
+    if indices is None:
+        choice = _admissible_choices(A_c, B_c, C_c, T_u, plant_key, balanced, lifter)[0]
+        indices = choice.indices
+    else:
+        lengths = _hold_lengths(indices)
+        if lengths is None:
+            N = max(indices)
+            raise FrameError(
+                f"indices {indices}: with N = max sigma_l = {N}, a sub-interval "
+                f"T_f / sigma_l is not a whole number of T_u for sigma_l in "
+                f"{[s for s in indices if s and N % s]}; choose indices that divide N"
+            )
+        _check_controllable(balanced)
+        check_period(balanced.A, T_u, "T_u")
+        if not _independent(_krylov(balanced.A, balanced.B, indices), indices):
+            raise InadmissibleIndicesError(
+                f"indices {indices}: the vectors A^k b_l, k < sigma_l, are linearly "
+                "dependent, eq. (40); see mrff.admissible_indices for the valid choices"
+            )
+    lengths = _hold_lengths(indices)
+    N = max(indices)
+    lifted_B = lifter.lifted_B(indices, lengths)  # type: ignore[arg-type]
+    condition_number = _condition(lifted_B)
+    rows, columns = _equilibration(lifted_B)
+    equilibrated = lifted_B * rows[:, None] * columns[None, :]
+    if not _invertible(_condition(equilibrated), n):
+        raise InadmissibleIndicesError(
+            f"indices {indices}: the lifted B is numerically singular (condition number "
+            f"{_condition(equilibrated):.3g} after balancing); see mrff.admissible_indices "
+            f"for the valid choices{_time_scale_hint(balanced.A, T_u)}, or design on a "
+            "reduced model (mrff.reduced_design)"
+        )
+    lifted_A = scipy.linalg.expm(A_c * (N * T_u))
+    # slots[s, l]: position in the lifted input u[i] of input l during fast period s of
+    # the frame (eq. 47); n points at an appended zero for unused inputs (sigma_l = 0)
+    offsets = np.concatenate([[0], np.cumsum(indices)[:-1]])
+    s = np.arange(N)[:, None]
+    held = np.asarray(lengths)[None, :]
+    slots = np.where(held > 0, offsets[None, :] + s // np.maximum(held, 1), n)
+    design = _Design(
+        indices=tuple(indices),
+        samples_per_frame=N,
+        A=read_only(lifted_A),
+        B=read_only(lifted_B),
+        condition_number=condition_number,
+        lu=tuple(read_only(part) for part in scipy.linalg.lu_factor(equilibrated)),  # type: ignore[arg-type]
+        rows=read_only(rows),
+        columns=read_only(columns),
+        slots=read_only(slots),
+    )
+    _DESIGNS.put(key, design)
+    return design
+
+
+def _admissible_choices(
+    A, B, C, T_u: float, plant_key, balanced: Balancing | None = None, lifter=None
+) -> tuple[IndexChoice, ...]:
+    """:func:`_admissible` (a tuple: immutable), from :data:`_CHOICES` for a plant seen
+    before (``plant_key``: :func:`_designed`'s key without the indices)."""
+    choices = _CHOICES.get(plant_key)
+    if choices is None:
+        balanced = balance(A, B, C) if balanced is None else balanced
+        choices = tuple(_admissible(A, B, balanced, T_u, lifter))
+        _CHOICES.put(plant_key, choices)
+    return choices
+
+
 @dataclass(frozen=True, init=False)
 class MultirateFeedforward:
     """A multirate feedforward design for perfect tracking control, eqs. (27)-(49).
@@ -673,47 +791,16 @@ class MultirateFeedforward:
         input_delay: float = 0.0,
         delay_alignment: str = "advance",
     ):
-        continuous = as_plant(plant)
+        continuous, (A_c, B_c, C_c, _) = _plant_and_matrices(plant)
         T_u = positive_scalar(T_u, "T_u", unit="s")
         input_delay = input_delay_value(input_delay, "input_delay")
         delay_alignment = delay_alignment_value(delay_alignment)
-        A_c, B_c, C_c, _ = plant_matrices(continuous)
         n, m = B_c.shape
-        balanced = balance(A_c, B_c, C_c)
-        lifter = _Lifter(A_c, B_c, T_u)
-        if indices is None:
-            indices = _admissible(A_c, B_c, balanced, T_u, lifter)[0].indices
-        else:
+        if indices is not None:
             indices = _check_indices(indices, n, m)
-            lengths = _hold_lengths(indices)
-            if lengths is None:
-                N = max(indices)
-                raise FrameError(
-                    f"indices {indices}: with N = max sigma_l = {N}, a sub-interval "
-                    f"T_f / sigma_l is not a whole number of T_u for sigma_l in "
-                    f"{[s for s in indices if s and N % s]}; choose indices that divide N"
-                )
-            _check_controllable(balanced)
-            check_period(balanced.A, T_u, "T_u")
-            if not _independent(_krylov(balanced.A, balanced.B, indices), indices):
-                raise InadmissibleIndicesError(
-                    f"indices {indices}: the vectors A^k b_l, k < sigma_l, are linearly "
-                    "dependent, eq. (40); see mrff.admissible_indices for the valid choices"
-                )
-        lengths = _hold_lengths(indices)
-        N = max(indices)
-        lifted_B = lifter.lifted_B(indices, lengths)  # type: ignore[arg-type]
-        condition_number = _condition(lifted_B)
-        rows, columns = _equilibration(lifted_B)
-        equilibrated = lifted_B * rows[:, None] * columns[None, :]
-        if not _invertible(_condition(equilibrated), n):
-            raise InadmissibleIndicesError(
-                f"indices {indices}: the lifted B is numerically singular (condition number "
-                f"{_condition(equilibrated):.3g} after balancing); see mrff.admissible_indices "
-                f"for the valid choices{_time_scale_hint(balanced.A, T_u)}, or design on a "
-                "reduced model (mrff.reduced_design)"
-            )
-        lifted_A = scipy.linalg.expm(A_c * (N * T_u))
+        design = _designed(A_c, B_c, C_c, T_u, indices)
+        indices, N = design.indices, design.samples_per_frame
+        condition_number = design.condition_number
         if condition_number > ILL_CONDITIONED_THRESHOLD:
             warnings.warn(
                 f"the lifted B for indices {indices} has condition number "
@@ -723,24 +810,20 @@ class MultirateFeedforward:
                 IllConditionedWarning,
                 stacklevel=3,  # the caller of __init__, above the one_blas_thread wrapper
             )
-        # slots[s, l]: position in the lifted input u[i] of input l during fast period s of
-        # the frame (eq. 47); n points at an appended zero for unused inputs (sigma_l = 0)
-        offsets = np.concatenate([[0], np.cumsum(indices)[:-1]])
-        s = np.arange(N)[:, None]
-        held = np.asarray(lengths)[None, :]
-        slots = np.where(held > 0, offsets[None, :] + s // np.maximum(held, 1), n)
         object.__setattr__(self, "plant", continuous)
         object.__setattr__(self, "T_u", T_u)
-        object.__setattr__(self, "indices", tuple(indices))
+        object.__setattr__(self, "indices", indices)
         object.__setattr__(self, "samples_per_frame", N)
-        object.__setattr__(self, "A", read_only(lifted_A))
-        object.__setattr__(self, "B", read_only(lifted_B))
+        # the design's arrays are read-only and shared with every design of this plant
+        # (_DESIGNS): A and B as before, read-only
+        object.__setattr__(self, "A", design.A)
+        object.__setattr__(self, "B", design.B)
         object.__setattr__(self, "condition_number", condition_number)
         # eq. (44) is solved with the equilibrated B: (D^-1 B E) (E^-1 u) = D^-1 r
-        object.__setattr__(self, "_lu", scipy.linalg.lu_factor(equilibrated))
-        object.__setattr__(self, "_row_scale", read_only(rows))
-        object.__setattr__(self, "_column_scale", read_only(columns))
-        object.__setattr__(self, "_slots", read_only(slots))
+        object.__setattr__(self, "_lu", design.lu)
+        object.__setattr__(self, "_row_scale", design.rows)
+        object.__setattr__(self, "_column_scale", design.columns)
+        object.__setattr__(self, "_slots", design.slots)
         object.__setattr__(self, "input_delay", input_delay)
         object.__setattr__(self, "delay_alignment", delay_alignment)
         if delay_alignment == "clock" and input_delay:

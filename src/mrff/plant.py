@@ -56,6 +56,9 @@ PlantLike: TypeAlias = (
 
 _SIGNAL_KINDS = {"u": "inputs", "y": "outputs", "x": "states"}
 
+#: python-control's rule for signal and system names (no '.'), as its own regular expression
+_DOTTED = re.compile(r".*\.")
+
 #: Largest ``T ||A||_1`` (``A`` balanced, :func:`mrff.numerics.staircase.balance`) a ZOH
 #: discretization accepts. Beyond it the period is far outside the plant's time scales:
 #: ``expm`` needs more than ~27 squarings, a stable plant's ``expm(A T)`` is zero to
@@ -81,7 +84,7 @@ def _labels(labels, count: int, prefix: str) -> list[str]:
     for label in labels:
         if not isinstance(label, str):
             raise MRFFTypeError(f"{kind}: every name must be a string, got {label!r}")
-        if re.match(r".*\.", label):  # python-control's own rule, else its bare ValueError
+        if _DOTTED.match(label):  # python-control's own rule, else its bare ValueError
             raise ParameterError(
                 f"{kind}: the name {label!r} holds a '.', which python-control does not allow "
                 "in signal names; use another character such as '_'"
@@ -91,20 +94,21 @@ def _labels(labels, count: int, prefix: str) -> list[str]:
             f"{kind}: {len(labels)} names given but the plant has {count} {kind}; give one "
             "name per signal"
         )
-    duplicates = sorted({label for label in labels if labels.count(label) > 1})
-    if duplicates:
+    if len(set(labels)) != len(labels):  # one pass; the names only for the message
+        duplicates = sorted({label for label in labels if labels.count(label) > 1})
         raise ParameterError(
             f"{kind} has repeated names {duplicates}; names must differ (got {labels})"
         )
     return labels
 
 
-def _normalized(plant, *, inputs=None, outputs=None, states=None, name=None):
+def _normalized(plant, *, inputs=None, outputs=None, states=None, name=None, copy=True):
     """The checked ``(A, B, C, D)`` and the labels of :func:`as_plant`, without building
-    a python-control object (slow: ~1 ms)."""
+    a python-control object (slow: ~0.2 ms). The matrices are fresh float arrays (the
+    user's own with ``copy=False`` where they are float arrays already: for reading only)."""
     if name is not None and not isinstance(name, str):
         raise MRFFTypeError(f"name must be a string, got {type(name).__name__} {name!r}")
-    if name is not None and re.match(r".*\.", name):  # python-control's own rule
+    if name is not None and _DOTTED.match(name):  # python-control's own rule
         raise ParameterError(
             f"name {name!r} holds a '.', which python-control does not allow in system "
             "names; use another character such as '_'"
@@ -149,7 +153,7 @@ def _normalized(plant, *, inputs=None, outputs=None, states=None, name=None):
             "plant must be a control.StateSpace, a scipy.signal.StateSpace or an (A, B, C) or "
             f"(A, B, C, D) tuple, got {type(plant).__name__}"
         )
-    A, B, C, D = _check_matrices(*matrices)
+    A, B, C, D = _check_matrices(*matrices, copy=copy)
     return A, B, C, D, inputs, outputs, states, name
 
 
@@ -192,31 +196,117 @@ def as_plant(
     ContinuousTimeError
         If the plant is discrete-time.
     """
-    A, B, C, D, inputs, outputs, states, name = _normalized(
-        plant, inputs=inputs, outputs=outputs, states=states, name=name
-    )
+    return _plant_and_matrices(plant, inputs=inputs, outputs=outputs, states=states, name=name)[0]
+
+
+def _plant_and_matrices(plant: PlantLike, **labels):
+    """:func:`as_plant` and :func:`plant_matrices` of its result at once (the matrices
+    checked once): ``(normalized, (A, B, C, D))``, the matrices copies of their own."""
+    A, B, C, D, inputs, outputs, states, name = _normalized(plant, **labels)
     n, m = B.shape
     p = C.shape[0]
+    input_labels = _labels(inputs, m, "u")
+    output_labels = _labels(outputs, p, "y")
+    state_labels = _labels(states, n, "x")
     import control
 
-    return control.ss(
-        A,
-        B,
-        C,
-        D,
-        inputs=_labels(inputs, m, "u"),
-        outputs=_labels(outputs, p, "y"),
-        states=_labels(states, n, "x"),
-        name=name,
+    matrices = (A.copy(), B.copy(), C.copy(), D.copy())
+    if _copyable(plant, control):
+        normalized = _statespace_copy(
+            plant, (A, B, C, D), (input_labels, output_labels, state_labels), name
+        )
+    else:
+        normalized = control.ss(
+            A,
+            B,
+            C,
+            D,
+            inputs=input_labels,
+            outputs=output_labels,
+            states=state_labels,
+            name=name,
+        )
+    return normalized, matrices
+
+
+#: The attributes of a python-control ``StateSpace`` (0.10) that :func:`_statespace_copy`
+#: sets; a plant with any other set (another python-control version) is rebuilt by
+#: ``control.ss`` instead.
+_STATESPACE_ATTRIBUTES = frozenset(
+    {
+        "A",
+        "B",
+        "C",
+        "D",
+        "_current_params",
+        "_repr_format",
+        "dt",
+        "input_index",
+        "name",
+        "ninputs",
+        "noutputs",
+        "nstates",
+        "outfcn",
+        "output_index",
+        "params",
+        "state_index",
+        "updfcn",
+    }
+)
+
+
+def _copyable(plant, control) -> bool:
+    """True when ``plant`` is a python-control ``StateSpace`` (exactly, of the attributes
+    :func:`_statespace_copy` knows) and ``control.ss`` would make a continuous-time
+    plant (its default timebase is 0)."""
+    default_dt = control.config.defaults.get("control.default_dt", 0)
+    return (
+        type(plant) is control.StateSpace
+        and plant.__dict__.keys() == _STATESPACE_ATTRIBUTES
+        and not isinstance(default_dt, bool)
+        and default_dt == 0
     )
 
 
-def _real_matrix(value, name: str) -> np.ndarray:
-    """``finite_array`` that also refuses strings and booleans (numpy would convert them)."""
+def _statespace_copy(plant, matrices, labels, name):
+    """What ``control.ss(A, B, C, D, inputs=..., outputs=..., states=..., name=...)``
+    builds, for the checked copies ``matrices`` of a python-control plant, without its
+    constructor (~0.2 ms: it re-checks the matrices and re-parses the names that the
+    plant already holds): the same attributes, index maps of the names, no parameters,
+    and update / output functions of the copy's own matrices."""
+    A, B, C, D = matrices
+    inputs, outputs, states = labels
+    copy = object.__new__(type(plant))
+    copy.__dict__.update(
+        A=A,
+        B=B,
+        C=C,
+        D=D,
+        _current_params={},
+        _repr_format=None,
+        dt=0,
+        input_index={label: index for index, label in enumerate(inputs)},
+        name=name,
+        ninputs=B.shape[1],
+        noutputs=C.shape[0],
+        nstates=A.shape[0],
+        output_index={label: index for index, label in enumerate(outputs)},
+        params={},
+        state_index={label: index for index, label in enumerate(states)},
+    )
+    # as python-control defines them: x' = A x + B u and y = C x + D u of this object
+    copy.updfcn = lambda t, x, u, params: copy.A @ np.atleast_1d(x) + copy.B @ np.atleast_1d(u)
+    copy.outfcn = lambda t, x, u, params: copy.C @ np.atleast_1d(x) + copy.D @ np.atleast_1d(u)
+    return copy
+
+
+def _real_matrix(value, name: str, copy: bool = True) -> np.ndarray:
+    """``finite_array`` that also refuses strings and booleans (numpy would convert them).
+    ``copy=False``: a float array is returned itself (for reading only)."""
     if type(value) is np.ndarray and value.dtype == np.float64:  # the common case, fast
         if not np.isfinite(value).all():
             raise NonFiniteError(f"{name} contains NaN or infinity; give finite values")
-        return value.copy()
+        return value.copy() if copy else value
     if isinstance(value, (str, bytes)):
         raise MRFFTypeError(f"{name} must be a real numeric array, got the string {value!r}")
     try:
@@ -243,19 +333,19 @@ def _entries(value):
         yield value
 
 
-def _check_matrices(A, B, C, D=None):
-    A = _real_matrix(A, "A")
+def _check_matrices(A, B, C, D=None, *, copy=True):
+    A = _real_matrix(A, "A", copy)
     if A.ndim != 2 or A.shape[0] != A.shape[1]:
         raise DimensionError(f"A has shape {A.shape} but should be square (n, n)")
     n = A.shape[0]
     if n == 0:
         raise DimensionError("A is empty: the plant needs at least one state")
-    B = _real_matrix(B, "B")
+    B = _real_matrix(B, "B", copy)
     if B.ndim == 1 and B.shape[0] == n:
         B = B.reshape(n, 1)
     if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
         raise DimensionError(f"B has shape {B.shape} but should be ({n}, m) with m >= 1")
-    C = _real_matrix(C, "C")
+    C = _real_matrix(C, "C", copy)
     if C.ndim == 1 and C.shape[0] == n:
         C = C.reshape(1, n)
     if C.ndim != 2 or C.shape[1] != n or C.shape[0] == 0:
@@ -263,7 +353,7 @@ def _check_matrices(A, B, C, D=None):
     m, p = B.shape[1], C.shape[0]
     if D is None:
         D = np.zeros((p, m))
-    D = _real_matrix(D, "D")
+    D = _real_matrix(D, "D", copy)
     if D.size == 1 and D.shape != (p, m) and float(D.reshape(-1)[0]) == 0.0:
         D = np.zeros((p, m))
     if D.shape != (p, m):
@@ -273,19 +363,18 @@ def _check_matrices(A, B, C, D=None):
 
 def plant_matrices(plant: PlantLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Return copies of ``(A, B, C, D)`` of any plant :func:`as_plant` accepts."""
-    # the same checks as as_plant, without building the python-control object
+    # the same checks as as_plant, without building the python-control object; the
+    # checked matrices are fresh float arrays already
     A, B, C, D = _normalized(plant)[:4]
-    return (
-        np.array(A, dtype=float),
-        np.array(B, dtype=float),
-        np.array(C, dtype=float),
-        np.array(D, dtype=float),
-    )
+    return A, B, C, D
 
 
 def same_realization(first: PlantLike, second: PlantLike, *, rtol: float = 1e-12) -> bool:
     """True when two plants have the same matrices (the same realization), to ``rtol``."""
-    for a, b in zip(plant_matrices(first), plant_matrices(second), strict=True):
+    # the checks of plant_matrices, without its copies (the matrices are only read)
+    for a, b in zip(
+        _normalized(first, copy=False)[:4], _normalized(second, copy=False)[:4], strict=True
+    ):
         if a.shape != b.shape:
             return False
         scale = max(np.abs(a).max(initial=0.0), np.abs(b).max(initial=0.0), 1e-300)

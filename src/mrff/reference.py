@@ -19,6 +19,7 @@ bound of each derivative's own scale (see :attr:`Reference.continuity`).
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from collections.abc import Sequence
@@ -304,7 +305,12 @@ class Reference:
         result = np.zeros((tau.size, self.n_outputs))
         if derivative > self.degree or tau.size == 0:
             return result
-        result = _bernstein_values(self._scaled_differences(derivative), piece, tau)
+        differences = self._scaled_differences(derivative)
+        key = ("weighted", derivative)
+        weighted = self._differences.get(key)
+        if weighted is None:
+            weighted = self._differences[key] = _weighted(differences)
+        result = _bernstein_values(differences, piece, tau, weighted)
         if derivative:
             with np.errstate(over="ignore", under="ignore"):
                 factor = np.float_power(self._widths, -derivative)
@@ -317,6 +323,71 @@ class Reference:
                     "derivative or a longer piece"
                 )
         return result
+
+    def _taylor(self, piece: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Taylor coefficients ``y^(j)(t_i) / j!``, ``j = 0..d``, of piece ``piece[i]`` at
+        ``tau[i]``, shape ``(N, d + 1, p)``, read-only: bitwise what
+        ``_pieces(piece, tau, j) / j!`` gives order by order, in ``d`` array passes for
+        all orders at once (the Horner schemes of :func:`_bernstein_values`, each order's
+        coefficients padded with zeros in front of its first term, so every order's steps
+        are the same operations). The last few results are kept with the reference (it is
+        immutable), keyed by the exact bytes of ``piece`` and ``tau``.
+
+        Raises
+        ------
+        NonFiniteError
+            As :meth:`_pieces`, for the lowest order that overflows.
+        """
+        piece = np.ascontiguousarray(piece, dtype=np.intp)
+        tau = np.ascontiguousarray(tau, dtype=float)
+        key = ("taylor", piece.tobytes(), tau.tobytes())
+        memo = self._differences
+        result = memo.get(key)
+        if result is None:
+            result = self._computed_taylor(piece, tau)
+            result.setflags(write=False)
+            taylor = [entry for entry in memo if isinstance(entry, tuple) and entry[0] == "taylor"]
+            for entry in taylor[: max(0, len(taylor) - 7)]:  # at most 8 kept
+                memo.pop(entry, None)
+            memo[key] = result
+        return result
+
+    def _computed_taylor(self, piece: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """:meth:`_taylor`, computed."""
+        degree, p = self.degree, self.n_outputs
+        result = np.zeros((degree + 1, tau.size, p))
+        if tau.size:
+            lower, upper = _horner_terms(self)
+            for low, rows in ((True, tau <= 0.5), (False, tau > 0.5)):
+                if not rows.any():
+                    continue
+                x = tau[rows]
+                near, far = (1.0 - x, x) if low else (x, 1.0 - x)  # near >= 1/2 >= far
+                terms = (lower if low else upper)[:, :, piece[rows]]  # (step, order, N, p)
+                # the ratio as a full array: same-shape products are the fast ones
+                ratio = np.empty(terms.shape[1:])
+                ratio[...] = (far / near)[None, :, None]
+                total = terms[0].copy()
+                for step in range(1, degree + 1):
+                    np.multiply(total, ratio, out=total)
+                    np.add(total, terms[step], out=total)
+                for order in range(degree):  # near^0 = 1: the last order is done
+                    total[order] *= (near ** (degree - order))[:, None]
+                result[:, rows] = total
+            with np.errstate(over="ignore", under="ignore"):
+                for order in range(1, degree + 1):
+                    factor = np.float_power(self._widths, -order)
+                    result[order] *= factor[piece][:, None]
+            if not np.isfinite(result[1:]).all():  # the values themselves: as _pieces
+                order = 1 + int(np.argmin(np.isfinite(result[1:]).all(axis=(1, 2))))
+                width = float(self._widths[piece].min())
+                raise NonFiniteError(
+                    f"derivative {order} of the reference overflows a float on a piece "
+                    f"of {width:g} s (it scales as width^-{order}); use a lower "
+                    "derivative or a longer piece"
+                )
+            result /= _factorials(degree)[:, None, None]
+        return np.ascontiguousarray(result.transpose(1, 0, 2))
 
     def _evaluate_right(self, t: np.ndarray, derivative: int) -> np.ndarray:
         """Right-continuous evaluation (the value of the piece that starts at t)."""
@@ -676,38 +747,74 @@ def _bernstein_to_power(reference: Reference) -> np.ndarray:
     return coefficients[::-1]
 
 
-def _bernstein_values(coefficients: np.ndarray, piece: np.ndarray, tau: np.ndarray):
+def _bernstein_values(
+    coefficients: np.ndarray, piece: np.ndarray, tau: np.ndarray, weighted=None
+) -> np.ndarray:
     """``sum_i c[i, piece] B_{i,d}(tau)`` for ``c`` of shape ``(d + 1, K, p)``, shape
     ``(N, p)``: Horner in ``s = tau / (1 - tau)`` for ``tau <= 1/2`` and in
     ``r = (1 - tau) / tau`` above (both in [0, 1]), scaled by ``(1 - tau)^d`` or
     ``tau^d``. The error is a few ``d`` round-offs of ``sum_i |c_i| B_i(tau)``, as de
     Casteljau's, in ``d`` array passes instead of ``d^2 / 2``; at ``tau = 1`` the value is
-    exactly ``c[d]``, at ``tau = 0`` exactly ``c[0]``."""
+    exactly ``c[d]``, at ``tau = 0`` exactly ``c[0]``. ``weighted``: the terms
+    ``C(d, i) c_i`` (:func:`_weighted`) if the caller keeps them."""
     degree = coefficients.shape[0] - 1
-    single = coefficients.shape[1] == 1
-
-    def weighted(i: int, rows) -> np.ndarray:
-        block = coefficients[i, 0][None, :] if single else coefficients[i][piece[rows]]
-        return comb(degree, i) * block
-
+    if weighted is None:
+        weighted = _weighted(coefficients)
     result = np.empty((tau.size, coefficients.shape[2]))
     for lower, rows in ((True, tau <= 0.5), (False, tau > 0.5)):
-        if not np.any(rows):
+        if not rows.any():
             continue
         x = tau[rows]
         near, far = (1.0 - x, x) if lower else (x, 1.0 - x)  # near >= 1/2 >= far
-        ratio = (far / near)[:, None]
-        order = range(degree, -1, -1) if lower else range(degree + 1)
-        total = None
-        for i in order:
-            term = weighted(i, rows)
-            total = (
-                np.broadcast_to(term, (x.size, term.shape[1])).copy()
-                if total is None
-                else (total * ratio + term)
-            )
+        terms = weighted.take(piece[rows], axis=1)  # (d + 1, N, p)
+        if lower:
+            terms = terms[::-1]  # from c_d down to c_0
+        ratio = np.empty(terms.shape[1:])  # same-shape products are the fast ones
+        ratio[...] = (far / near)[:, None]
+        total = terms[0].copy()
+        for step in range(1, degree + 1):
+            np.multiply(total, ratio, out=total)
+            np.add(total, terms[step], out=total)
         result[rows] = total * (near**degree)[:, None]
     return result
+
+
+def _weighted(coefficients: np.ndarray) -> np.ndarray:
+    """``C(d, i) c_i`` for ``c`` of shape ``(d + 1, K, p)``: the terms of
+    :func:`_bernstein_values`."""
+    degree = coefficients.shape[0] - 1
+    return np.stack([comb(degree, i) * coefficients[i] for i in range(degree + 1)])
+
+
+@functools.lru_cache(maxsize=8)
+def _factorials(degree: int) -> np.ndarray:
+    """``0!, 1!, ..., degree!`` as floats (read-only)."""
+    values = np.array([float(math.factorial(order)) for order in range(degree + 1)])
+    values.setflags(write=False)
+    return values
+
+
+def _horner_terms(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
+    """The terms ``C(d - j, i) Delta^j b_i`` (``d! / (d - j)!`` scaled differences, order
+    ``j``, index ``i``) of the Horner schemes of :func:`_bernstein_values`, in the order
+    of their steps, for every order ``j`` at once: ``(lower, upper)``, each of shape
+    ``(d + 1 steps, d + 1 orders, K, p)``. ``lower`` (``tau <= 1/2``) runs ``i`` from
+    ``d - j`` down to 0, ``upper`` from 0 up to ``d - j``; order ``j`` starts at step
+    ``j`` (zeros before: ``0 * ratio + term`` is ``term`` exactly). Kept per reference."""
+    cached = reference._differences.get("horner")
+    if cached is None:
+        degree = reference.degree
+        shape = (degree + 1, degree + 1, *reference._bernstein.shape[1:])
+        lower, upper = np.zeros(shape), np.zeros(shape)
+        for order in range(degree + 1):
+            differences = reference._scaled_differences(order)
+            own = degree - order
+            for i in range(own + 1):
+                term = comb(own, i) * differences[i]
+                lower[order + own - i, order] = term
+                upper[order + i, order] = term
+        cached = reference._differences["horner"] = (lower, upper)
+    return cached
 
 
 def _restrict(bernstein: np.ndarray, alpha: float, beta: float) -> np.ndarray:

@@ -41,6 +41,7 @@ reference (stable inversion), so that ``x_d`` starts before the reference does
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import TYPE_CHECKING
 
@@ -59,8 +60,16 @@ from mrff.errors import (
 )
 from mrff.numerics.allocation import allocation_matrix
 from mrff.numerics.propagator import Propagator
-from mrff.numerics.staircase import Core, canonical_core, check_plant, svd_core, zero_scale
-from mrff.plant import PlantLike, as_plant, plant_matrices
+from mrff.numerics.staircase import (
+    Core,
+    Memo,
+    canonical_core,
+    check_plant,
+    content_key,
+    svd_core,
+    zero_scale,
+)
+from mrff.plant import PlantLike, _plant_and_matrices, plant_matrices
 from mrff.reference import Reference, match_outputs
 
 if TYPE_CHECKING:  # python-control loads only when a plant is built
@@ -152,7 +161,7 @@ def state_trajectory(
     in the anti-stable block. This is the inverse Laplace transform of eq. (19) in closed
     form.
     """
-    normalized = as_plant(plant)
+    normalized, (A, B, C, D) = _plant_and_matrices(plant)  # as_plant, matrices checked once
     if not isinstance(reference, Reference):
         raise MRFFTypeError(
             f"reference must be an mrff.Reference (e.g. point_to_point(...)), got "
@@ -168,7 +177,6 @@ def state_trajectory(
     ):
         if positive_scalar(value, name) >= 1.0:
             raise ParameterError(f"{name} must be in (0, 1), got {value}")
-    A, B, C, D = plant_matrices(normalized)
     _n, m = B.shape
     if reference.n_outputs != C.shape[0]:
         raise DimensionError(
@@ -179,30 +187,11 @@ def state_trajectory(
     if input_allocation is not None or m > C.shape[0]:
         # over-actuated: the square plant (A, B T, C) (mrff.numerics.allocation)
         allocation = allocation_matrix(A, B, C, D, input_allocation, rtol=rtol)
-        B, D = B @ allocation, D @ allocation
-        m = B.shape[1]
-    try:
-        check_plant(A, B, C, D, rtol=rtol)
-    except UnsupportedPlantError as exc:
-        if allocation is None:
-            raise
-        raise UnsupportedPlantError(
-            f"the allocated square plant (A, B T, C) (T = input_allocation"
-            f"{'' if input_allocation is not None else ', the minimum-norm default'}): {exc}; "
-            "choose another input_allocation"
-        ) from exc
-    if method == "svd":
-        core = svd_core(A, B, C, rtol=rtol)
+        core = _core(
+            A, B @ allocation, C, D @ allocation, method, rtol, given=input_allocation is not None
+        )
     else:
-        if m != 1:
-            raise UnsupportedPlantError(
-                f"method='canonical' is the SISO method of eqs. (1)-(4); the plant has {m} "
-                f"{'allocated ' if allocation is not None else ''}inputs: use method='svd'"
-            )
-        # deg b(s) = number of zeros, from the orthogonal deflation (QZ on the Rosenbrock
-        # pencil finds spurious huge zeros for relative degrees >= 3)
-        zero_count = svd_core(A, B, C, rtol=rtol).J.shape[0]
-        core = canonical_core(A, B, C, zero_count=zero_count)
+        core = _square_core(A, B, C, D, method, rtol)
     return StateTrajectory(
         normalized,
         reference,
@@ -211,7 +200,62 @@ def state_trajectory(
         preactuation_tol=float(preactuation_tol),
         axis_rtol=float(axis_rtol),
         input_allocation=allocation,
+        _matrices=(A, B, C, D),
     )
+
+
+#: The cores of the last few square plants :func:`state_trajectory` analysed (plant-level:
+#: the checks of :func:`~mrff.numerics.staircase.check_plant` and the descriptor split),
+#: keyed by the exact bytes of ``A, B, C, D``, the method and ``rtol``; the cores are
+#: frozen with read-only arrays, the same object whether computed or recalled.
+_CORES = Memo(8)
+
+
+def _square_core(A, B, C, D, method: str, rtol) -> Core:
+    """:func:`_core` of a plant without input allocation, from :data:`_CORES` when the
+    same plant (bit for bit) was analysed with the same method and ``rtol``."""
+    key = (content_key(A, B, C, D), method, float(rtol))
+    core = _CORES.get(key)
+    if core is None:
+        core = _frozen(_core(A, B, C, D, method, rtol, given=None))
+        _CORES.put(key, core)
+    return core
+
+
+def _frozen(core: Core) -> Core:
+    """``core`` with read-only copies of its arrays (it is shared through :data:`_CORES`)."""
+    return Core(
+        *(read_only(value) for value in (core.J, core.G1, core.X_slow, core.fast)),
+        read_only(core.orders),
+    )
+
+
+def _core(A, B, C, D, method: str, rtol, *, given: bool | None) -> Core:
+    """The checks of :func:`~mrff.numerics.staircase.check_plant` and the core of the
+    square plant ``(A, B, C, D)`` (with an allocation ``T`` already applied: ``B T`` and
+    ``D T``; ``given`` says whether the user gave ``T``, None without one)."""
+    m = B.shape[1]
+    try:
+        check_plant(A, B, C, D, rtol=rtol)
+    except UnsupportedPlantError as exc:
+        if given is None:
+            raise
+        raise UnsupportedPlantError(
+            f"the allocated square plant (A, B T, C) (T = input_allocation"
+            f"{'' if given else ', the minimum-norm default'}): {exc}; "
+            "choose another input_allocation"
+        ) from exc
+    if method == "svd":
+        return svd_core(A, B, C, rtol=rtol)
+    if m != 1:
+        raise UnsupportedPlantError(
+            f"method='canonical' is the SISO method of eqs. (1)-(4); the plant has {m} "
+            f"{'allocated ' if given is not None else ''}inputs: use method='svd'"
+        )
+    # deg b(s) = number of zeros, from the orthogonal deflation (QZ on the Rosenbrock
+    # pencil finds spurious huge zeros for relative degrees >= 3)
+    zero_count = svd_core(A, B, C, rtol=rtol).J.shape[0]
+    return canonical_core(A, B, C, zero_count=zero_count)
 
 
 def _check_smoothness(reference: Reference, orders: np.ndarray) -> None:
@@ -427,10 +471,7 @@ def _taylor_shift(reference: Reference, piece: np.ndarray, offset: np.ndarray) -
     shift of the power coefficients in ``t`` would cancel like ``sum |c_j| h^j``)."""
     widths = np.diff(np.asarray(reference.breakpoints))
     tau = np.clip(offset / widths[piece], 0.0, 1.0)
-    result = np.zeros((piece.size, reference.degree + 1, reference.n_outputs))
-    for order in range(reference.degree + 1):
-        result[:, order] = reference._pieces(piece, tau, order) / math.factorial(order)
-    return result
+    return reference._taylor(piece, tau)  # all orders at once, as _pieces order by order
 
 
 def _reference_counts(reference: Reference) -> np.ndarray:
@@ -668,8 +709,9 @@ class StateTrajectory:
         preactuation_tol: float,
         axis_rtol: float,
         input_allocation: np.ndarray | None = None,
+        _matrices: tuple | None = None,
     ):
-        A, B, C, _ = plant_matrices(plant)
+        A, B, C, _ = plant_matrices(plant) if _matrices is None else _matrices
         self.plant = plant
         self.reference = reference
         self.method = method
@@ -678,14 +720,8 @@ class StateTrajectory:
         self.orders = read_only(core.orders)
         self._core = core
         self._A = A
-        # B = U diag(s) V^T (eq. 7): u_d is solved through these factors, no inverse formed
+        self._B = B  # factored when u_d is first asked for (_B_factors)
         self.input_allocation = None if input_allocation is None else read_only(input_allocation)
-        self._B_factors: tuple[np.ndarray, np.ndarray, np.ndarray]
-        if input_allocation is None:
-            self._B_factors = tuple(np.linalg.svd(B, full_matrices=False))  # type: ignore[assignment]
-        else:  # B T = U diag(s) V^T and u_d = T v_d: the factors (U, s, V^T T^T)
-            U, singular_values, Vt = np.linalg.svd(B @ input_allocation, full_matrices=False)
-            self._B_factors = (U, singular_values, Vt @ input_allocation.T)
         zeros = np.linalg.eigvals(core.J) if core.J.size else np.zeros(0, dtype=complex)
         self.zeros = read_only(zeros[np.lexsort((zeros.imag, zeros.real))])
         # judged against the balanced zero dynamics (scale-invariant, mrff.numerics.staircase)
@@ -863,10 +899,18 @@ class StateTrajectory:
 
     def _set_polynomial(self, coefficients: np.ndarray, grid: np.ndarray) -> None:
         """``x_d`` on ``[t_0, t_K)`` from its Taylor coefficients ``(S, order, n)``."""
-        self._poly = scipy.interpolate.PPoly(
-            np.ascontiguousarray(np.moveaxis(coefficients, 1, 0)[::-1]), grid, extrapolate=False
+        # the grid is increasing and the shapes fit by construction: no PPoly checks
+        self._poly = scipy.interpolate.PPoly.construct_fast(
+            np.ascontiguousarray(np.moveaxis(coefficients, 1, 0)[::-1]),
+            np.ascontiguousarray(grid, dtype=float),
+            extrapolate=False,
         )
-        self._poly_derivative = self._poly.derivative()
+        self.__dict__.pop("_poly_derivative", None)  # its derivative follows on first use
+
+    @functools.cached_property
+    def _poly_derivative(self) -> scipy.interpolate.PPoly:
+        """The exact ``x_d'`` on ``[t_0, t_K)`` (pickles made before carry it)."""
+        return self._poly.derivative()
 
     @staticmethod
     def _preactuation_length(
@@ -975,6 +1019,18 @@ class StateTrajectory:
         if state.get("input_allocation") is not None:
             state["input_allocation"] = read_only(state["input_allocation"])
         self.__dict__.update(state)
+
+    @functools.cached_property
+    def _B_factors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``B = U diag(s) V^T`` (eq. 7): :meth:`input` solves for ``u_d`` through these
+        factors, no inverse formed; with an allocation ``T``, ``B T = U diag(s) V^T`` and
+        ``u_d = T v_d``: the factors ``(U, s, V^T T^T)``. Computed on first use (pickles
+        made before carry them)."""
+        allocation = self.input_allocation
+        if allocation is None:
+            return tuple(np.linalg.svd(self._B, full_matrices=False))  # type: ignore[return-value]
+        U, singular_values, Vt = np.linalg.svd(self._B @ allocation, full_matrices=False)
+        return U, singular_values, Vt @ allocation.T
 
     def input(self, t) -> np.ndarray:
         """The continuous-time input ``u_d(t) = B^+ (x_d' - A x_d)``, shape ``(len(t), m)``,

@@ -56,6 +56,7 @@ staircase (it has no ``rtol`` argument).
 from __future__ import annotations
 
 import hashlib
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -235,6 +236,57 @@ def _exponents(A, B, C) -> np.ndarray:
                 break
     _EXPONENT_CACHE[key] = cached  # most recently used last
     return cached.copy()
+
+
+def content_key(*arrays: np.ndarray) -> tuple:
+    """A key for the exact contents of ``arrays``: their shapes and dtypes and a 256-bit
+    BLAKE2 digest of their bytes (two plants share a key only if every entry is the same
+    bit for bit; ``-0.0`` and ``0.0`` differ)."""
+    digest = hashlib.blake2b(digest_size=32)
+    layout = []
+    for array in arrays:
+        array = np.ascontiguousarray(array)
+        layout.append((array.shape, array.dtype.str))
+        digest.update(array.data)
+    return (tuple(layout), digest.digest())
+
+
+class Memo:
+    """A small, thread-safe, least-recently-used memo of plant-level analyses.
+
+    Keys are :func:`content_key` of the matrices plus every option that changes the
+    result; values must be immutable (frozen objects with read-only arrays), since every
+    caller with the same key gets the same value. Only results are stored: a plant that
+    is refused raises on every call, as without the memo.
+    """
+
+    def __init__(self, size: int):
+        self._size = size
+        self._entries: dict = {}
+        self._lock = threading.Lock()
+
+    def get(self, key):
+        """The value stored under ``key`` (now the most recently used), or None."""
+        with self._lock:
+            value = self._entries.pop(key, None)
+            if value is not None:
+                self._entries[key] = value
+            return value
+
+    def put(self, key, value) -> None:
+        """Store ``value`` under ``key``, dropping the least recently used beyond the size."""
+        with self._lock:
+            self._entries.pop(key, None)
+            while len(self._entries) >= self._size:
+                self._entries.pop(next(iter(self._entries)))
+            self._entries[key] = value
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+    def __len__(self) -> int:
+        return len(self._entries)
 
 
 def _computed_exponents(A, B, C) -> np.ndarray:
