@@ -68,6 +68,8 @@ from mrff.numerics.staircase import (
     Memo,
     balance,
     content_key,
+    norm2,
+    svd,
     uncontrollable_modes,
 )
 from mrff.plant import (
@@ -306,7 +308,7 @@ def _krylov(A: np.ndarray, B: np.ndarray, depths=None) -> list[np.ndarray]:
     columns are contiguous): ``O(n k^2)`` per input, ``O(n^3)`` in all.
     """
     n, m = B.shape
-    norm = max(np.linalg.norm(A, 2), 1e-300)
+    norm = max(norm2(A), 1e-300)
     tol = _INDEPENDENCE_FACTOR * n * np.finfo(float).eps
     result = []
     for l in range(m):
@@ -337,13 +339,13 @@ def _independent(krylov: list[np.ndarray], indices: tuple[int, ...]) -> bool:
     if any(sigma > basis.shape[1] for sigma, basis in zip(indices, krylov, strict=True)):
         return False
     selected = np.hstack([krylov[l][:, :sigma] for l, sigma in enumerate(indices) if sigma])
-    singular_values = np.linalg.svd(selected, compute_uv=False)
+    singular_values = svd(selected, compute_uv=False)
     tol = _INDEPENDENCE_FACTOR * selected.shape[0] * np.finfo(float).eps
     return bool(singular_values[-1] > tol * singular_values[0])
 
 
 def _condition(matrix: np.ndarray) -> float:
-    singular_values = np.linalg.svd(matrix, compute_uv=False)
+    singular_values = svd(matrix, compute_uv=False)
     if singular_values[-1] == 0.0:
         return math.inf
     return float(singular_values[0] / singular_values[-1])

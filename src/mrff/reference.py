@@ -52,6 +52,9 @@ __all__ = ["Reference", "match_outputs", "point_to_point", "rest_to_rest_polynom
 MAX_ORDER = 39
 # any reference: a size guard (binomial weights up to C(101, 50) ~ 1e29 stay finite)
 MAX_DEGREE = 101
+# Reference._values_at keeps the values at sets of at most this many instants (64 KB each
+# for p = 1)
+_MEMO_INSTANTS = 8192
 # a piece must span at least this many float spacings of its break points, so that
 # instants inside it resolve tau = (t - t_k) / h_k to about 1e-6
 _RESOLUTION = 2.0**20
@@ -403,6 +406,28 @@ class Reference:
             result[t < x[0]] = self.initial_value
             result[t >= x[-1]] = self.final_value
         return result
+
+    def _values_at(self, t: np.ndarray) -> np.ndarray:
+        """``self(t)`` for checked 1-D float instants, read-only; the values at the last few
+        sets of at most :data:`_MEMO_INSTANTS` instants are kept with the reference (it is
+        immutable), keyed by the exact bytes of ``t`` (e.g. the simulated instants that
+        :func:`mrff.tracking_errors` compares against, the same for every plant simulated
+        with one signal grid)."""
+        if t.size > _MEMO_INSTANTS:
+            values = self._evaluate_right(t, 0)
+            values.setflags(write=False)
+            return values
+        key = ("values", np.ascontiguousarray(t).tobytes())
+        memo = self._differences
+        values = memo.get(key)
+        if values is None:
+            values = self._evaluate_right(t, 0)
+            values.setflags(write=False)
+            kept = [entry for entry in memo if isinstance(entry, tuple) and entry[0] == "values"]
+            for entry in kept[: max(0, len(kept) - 3)]:  # at most 4 kept
+                memo.pop(entry, None)
+            memo[key] = values
+        return values
 
     def __call__(self, t, derivative: int = 0) -> np.ndarray:
         """Evaluate the reference or its exact derivative.

@@ -843,7 +843,10 @@ def tracking_errors(
     names = result.output_names
     if output_names is not None:
         names = signal_names(output_names, p, "output_names", "y")
-    overflow = _first_not_finite(result.times, result.outputs)
+    outputs = result.outputs
+    overflow = None
+    if not (np.isfinite(outputs.max(initial=0.0)) and np.isfinite(outputs.min(initial=0.0))):
+        overflow = _first_not_finite(result.times, outputs)  # max and min propagate NaN
     if result.intersample_times is not None and result.intersample_times.size:
         between = _first_not_finite(result.intersample_times, result.intersample_outputs)  # type: ignore[arg-type]
         if between is not None and (overflow is None or between < overflow):
@@ -854,19 +857,23 @@ def tracking_errors(
             "overflowed double precision): tracking errors need a finite simulation; "
             "simulate a shorter signal"
         )
-    errors = np.abs(reference(result.times) - result.outputs)
+    # the simulated instants are finite and 1-D: the reference's values there directly
+    # (kept with the reference for the next simulation on the same grid)
+    errors = reference._values_at(result.times) - outputs
+    np.abs(errors, out=errors)
     N = result.samples_per_frame
     intersample = None
     if result.intersample_times is not None and result.intersample_times.size:
         extra = np.abs(reference(result.intersample_times) - result.intersample_outputs)
-        intersample = read_only(extra.max(axis=0))
-    stroke = np.abs(np.asarray(reference.final_value) - np.asarray(reference.initial_value))
+        intersample = _freeze(extra.max(axis=0))
+    bernstein = reference._bernstein  # initial value: first coefficient, final: last
+    stroke = np.abs(bernstein[-1, -1] - bernstein[0, 0])
     return TrackingErrors(
         output_names=names,
-        frame=read_only(errors[::N].max(axis=0)),
-        sample=read_only(errors.max(axis=0)),
+        frame=_freeze(errors[::N].max(axis=0)),
+        sample=_freeze(errors.max(axis=0)),
         intersample=intersample,
-        stroke=read_only(stroke),
+        stroke=_freeze(stroke),
     )
 
 

@@ -261,9 +261,10 @@ def _core(A, B, C, D, method: str, rtol, *, given: bool | None) -> Core:
 def _check_smoothness(reference: Reference, orders: np.ndarray) -> None:
     """``u_d`` uses ``y_i^(orders_i)``: derivatives ``0..orders_i - 1`` must be continuous."""
     continuity = reference.continuity
-    for output, order in enumerate(orders):
-        needed = int(order) - 1
-        have = int(continuity[:, output].min())
+    smoothness = continuity.min(axis=0).tolist()
+    for output, order in enumerate(orders.tolist()):
+        needed = order - 1
+        have = smoothness[output]
         if have < needed:
             where = reference.breakpoints[int(np.argmin(continuity[:, output]))]
             raise SmoothnessError(
@@ -497,6 +498,31 @@ def _grid(breakpoints: np.ndarray, counts: np.ndarray):
     return piece, starts, np.append(starts, breakpoints[-1])
 
 
+def _reference_grid(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
+    """The grid of :func:`_grid` on the reference's own sub-intervals
+    (:func:`_reference_counts`) and the reference's Taylor coefficients at their starts
+    (:func:`_taylor_shift`), read-only, kept with the (immutable) reference."""
+    kept = reference._differences.get("grid")
+    if kept is None:
+        breakpoints = np.array(reference.breakpoints)
+        piece, starts, grid = _grid(breakpoints, _reference_counts(reference))
+        grid.setflags(write=False)
+        kept = (grid, _taylor_shift(reference, piece, starts - breakpoints[piece]))
+        reference._differences["grid"] = kept
+    return kept
+
+
+@functools.lru_cache(maxsize=64)
+def _derivative_scale(degree: int, order: int) -> np.ndarray:
+    """``(i + order)! / i!``, ``i = 0..degree - order``: the Taylor coefficients of
+    ``y^(order)`` from those of ``y`` (read-only)."""
+    scale = np.array(
+        [math.factorial(i + order) / math.factorial(i) for i in range(degree + 1 - order)]
+    )
+    scale.setflags(write=False)
+    return scale
+
+
 def _polynomial_part(fast: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     """Taylor coefficients ``(S, d + 1, n)`` of ``sum_k fast[k] y^(k)`` from those of ``y``
     (``inputs``, shape ``(S, d + 1, m)``)."""
@@ -504,10 +530,7 @@ def _polynomial_part(fast: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     result = np.zeros((inputs.shape[0], degree + 1, fast.shape[1]))
     for order in range(min(fast.shape[0], degree + 1)):
         # y^(order) has Taylor coefficients c_{i + order} (i + order)! / i!
-        scale = np.array(
-            [math.factorial(i + order) / math.factorial(i) for i in range(degree + 1 - order)]
-        )
-        shifted = inputs[:, order:] * scale[None, :, None]
+        shifted = inputs[:, order:] * _derivative_scale(degree, order)[None, :, None]
         result[:, : degree + 1 - order] += shifted @ fast[order].T
     return result
 
@@ -739,20 +762,23 @@ class StateTrajectory:
         reference = self.reference
         breakpoints = np.array(reference.breakpoints)
         k = core.J.shape[0]
-        widths = np.diff(breakpoints)
-        lowest = np.array(reference.coefficients)[::-1]  # (d + 1, K, m), lowest power first
+        coefficients = reference.coefficients  # (d + 1, K, m), highest power first
         self._breakpoints = breakpoints
-        self._x_initial = core.fast[0] @ reference.initial_value
-        self._x_final = core.fast[0] @ reference.final_value
+        # the held values: the first and last Bernstein coefficients, exactly
+        bernstein = reference._bernstein
+        self._x_initial = core.fast[0] @ bernstein[0, 0]
+        self._x_final = core.fast[0] @ bernstein[-1, -1]
         if k == 0:
             # no zero dynamics: x_d is the polynomial part alone, on sub-intervals short
-            # enough for its power basis (_reference_counts)
-            piece, starts, grid = _grid(breakpoints, _reference_counts(reference))
-            inputs = _taylor_shift(reference, piece, starts - breakpoints[piece])
+            # enough for its power basis (_reference_counts); the grid and the Taylor
+            # coefficients on it depend on the reference alone (kept with it)
+            grid, inputs = _reference_grid(reference)
             self._set_polynomial(_polynomial_part(core.fast, inputs), grid)
             self._stable = self._unstable = self._fast = None
             self.preactuation, self.start = 0.0, float(breakpoints[0])
             return
+        widths = np.diff(breakpoints)
+        lowest = np.array(coefficients)[::-1]  # (d + 1, K, m), lowest power first
         # eta = to_eta xi: decoupled blocks [slow stable, slow anti-stable, fast stable,
         # fast anti-stable] (ordered real Schur forms, Sylvester decoupling)
         blocks, to_eta, from_eta = _blocks(core.J, core.G1, lowest, widths)

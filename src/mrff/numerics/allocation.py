@@ -42,7 +42,7 @@ import scipy.linalg
 
 from mrff._validate import finite_array
 from mrff.errors import DimensionError, IllConditionedWarning, UnsupportedPlantError
-from mrff.numerics.staircase import balance
+from mrff.numerics.staircase import balance, norm2, svd
 
 __all__ = ["ALLOCATION_CONDITION_LIMIT", "allocation_matrix", "decoupling_matrix"]
 
@@ -72,7 +72,7 @@ def decoupling_matrix(A, B, C, *, rtol: float) -> tuple[np.ndarray, np.ndarray]:
     balanced = balance(A, B, C)
     n = A.shape[0]
     p = C.shape[0]
-    B_norm = np.linalg.norm(balanced.B, 2)
+    B_norm = norm2(balanced.B)
     G_s = np.zeros((p, B.shape[1]))
     degrees = np.zeros(p, dtype=int)
     for i in range(p):
@@ -137,7 +137,7 @@ def allocation_matrix(A, B, C, D, allocation, *, rtol: float) -> np.ndarray:
         )
     if allocation is None:
         G, degrees = decoupling_matrix(A, B, C, rtol=rtol)
-        singular_values = np.linalg.svd(_equilibrated(G), compute_uv=False)
+        singular_values = svd(_equilibrated(G), compute_uv=False)
         if singular_values[-1] <= rtol * singular_values[0]:
             raise UnsupportedPlantError(
                 f"the plant's decoupling matrix (rows c_i A^(r_i - 1) B, relative degrees "
@@ -157,7 +157,7 @@ def allocation_matrix(A, B, C, D, allocation, *, rtol: float) -> np.ndarray:
             f"plant input and one column per output (u = T v, v has {p} entries)"
         )
     balanced = balance(A, B @ T, C)
-    singular_values = np.linalg.svd(balanced.B, compute_uv=False)
+    singular_values = svd(balanced.B, compute_uv=False)
     if singular_values[-1] <= rtol * singular_values[0]:
         raise UnsupportedPlantError(
             f"B @ input_allocation has rank below {p} (balanced singular values "

@@ -238,6 +238,37 @@ def _exponents(A, B, C) -> np.ndarray:
     return cached.copy()
 
 
+def svd(matrix: np.ndarray, *, compute_uv: bool = True, full_matrices: bool = True):
+    """``numpy.linalg.svd`` by the same LAPACK driver (``gesdd``), called directly: the
+    same factors (bit for bit where numpy and scipy load the same LAPACK) without numpy's
+    wrapper, which costs more than the factorization of the small matrices here. Empty
+    matrices go to numpy.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If the SVD does not converge, as numpy does.
+    """
+    if matrix.size == 0 or matrix.dtype != np.float64:
+        return np.linalg.svd(matrix, compute_uv=compute_uv, full_matrices=full_matrices)
+    U, singular_values, Vt, info = _GESDD(
+        matrix, compute_uv=int(compute_uv), full_matrices=int(full_matrices)
+    )
+    if info > 0:
+        raise np.linalg.LinAlgError("SVD did not converge")
+    return (U, singular_values, Vt) if compute_uv else singular_values
+
+
+def norm2(matrix: np.ndarray) -> float:
+    """``numpy.linalg.norm(matrix, 2)``: the largest singular value (:func:`svd`)."""
+    if matrix.size == 0:
+        return float(np.linalg.norm(matrix, 2))
+    return float(svd(matrix, compute_uv=False)[0])
+
+
+_GESDD = scipy.linalg.lapack.dgesdd
+
+
 def content_key(*arrays: np.ndarray) -> tuple:
     """A key for the exact contents of ``arrays``: their shapes and dtypes and a 256-bit
     BLAKE2 digest of their bytes (two plants share a key only if every entry is the same
@@ -557,7 +588,7 @@ def check_plant(A, B, C, D, *, rtol: float) -> Balancing:
         )
     balanced = balance(A, B, C)
     for name, matrix, signals in (("B", balanced.B, "inputs"), ("C", balanced.C.T, "outputs")):
-        singular_values = np.linalg.svd(matrix, compute_uv=False)
+        singular_values = svd(matrix, compute_uv=False)
         if singular_values[-1] <= rtol * singular_values[0]:
             raise UnsupportedPlantError(
                 f"{name} is rank deficient (singular values of the balanced {name}: "
@@ -580,6 +611,12 @@ def check_plant(A, B, C, D, *, rtol: float) -> Balancing:
     return balanced
 
 
+#: The uncontrollable modes of the last few balanced pairs (read-only), keyed by their
+#: exact bytes and ``rtol``: :func:`check_plant` and :mod:`mrff.multirate` test the same
+#: balanced pair of a plant (its controllability), the staircase runs once.
+_MODES = Memo(16)
+
+
 def uncontrollable_modes(A: np.ndarray, B: np.ndarray, *, rtol: float) -> np.ndarray:
     """Eigenvalues of the part of ``A`` that ``B`` does not reach (empty if controllable).
 
@@ -595,13 +632,24 @@ def uncontrollable_modes(A: np.ndarray, B: np.ndarray, *, rtol: float) -> np.nda
 
     Returns
     -------
-    ndarray of complex, sorted by real then imaginary part
+    ndarray of complex, sorted by real then imaginary part (read-only)
     """
+    key = (content_key(A, B), float(rtol))
+    modes = _MODES.get(key)
+    if modes is None:
+        modes = _uncontrollable_modes(A, B, rtol)
+        modes.setflags(write=False)
+        _MODES.put(key, modes)
+    return modes
+
+
+def _uncontrollable_modes(A: np.ndarray, B: np.ndarray, rtol: float) -> np.ndarray:
+    """:func:`uncontrollable_modes`, computed."""
     remaining, coupling = A, B
-    tol = rtol * np.linalg.norm(B, 2)
-    tol_A = rtol * np.linalg.norm(A, 2)
+    tol = rtol * norm2(B)
+    tol_A = rtol * norm2(A)
     while remaining.shape[0]:
-        U, singular_values, _ = np.linalg.svd(coupling, full_matrices=False)
+        U, singular_values, _ = svd(coupling, full_matrices=False)
         rank = int(np.count_nonzero(singular_values > tol))
         if rank == 0:
             return _sorted_eigenvalues(remaining)
@@ -690,9 +738,9 @@ class _Staircase:
     def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray, rtol: float):
         n, m = B.shape
         self.A, self.B, self.rtol = A, B, rtol
-        self.norm_A = np.linalg.norm(A, 2)
-        self.norm_B = np.linalg.norm(B, 2)
-        U, singular_values, Vt = np.linalg.svd(C, full_matrices=False)
+        self.norm_A = norm2(A)
+        self.norm_B = norm2(B)
+        U, singular_values, Vt = svd(C, full_matrices=False)
         if singular_values[-1] <= rtol * singular_values[0]:
             raise _not_invertible("C is rank deficient")
         first = np.zeros((1, m, m))
@@ -718,7 +766,7 @@ class _Staircase:
         rhs, fixed = _combine(rhs, _left(K, self.F))
         magnitudes = np.abs(rhs) + _left(np.abs(K), np.abs(_pad(self.F, rhs.shape[0])))
         rows_x, rows_u, rhs = rows_x - K @ self.F_x, rows_u - K @ self.F_u, rhs - fixed
-        U, singular_values, Wt = np.linalg.svd(rows_u)
+        U, singular_values, Wt = svd(rows_u)
         rank = int(np.count_nonzero(singular_values > self.rtol * self.norm_B))
         rhs = _clean(_left(U.T, rhs), _left(np.abs(U.T), magnitudes), self.rtol)
         rows_x = U.T @ rows_x
@@ -738,8 +786,8 @@ class _Staircase:
         rhs, known = _combine(rhs, _left(P, self.Y))
         magnitudes = np.abs(rhs) + _left(np.abs(P), np.abs(_pad(self.Y, rhs.shape[0])))
         outside, rhs_outside = rows - P @ self.S, rhs - known
-        U, singular_values, Vt = np.linalg.svd(outside)
-        scale = max(self.norm_A, np.linalg.norm(rows, 2))
+        U, singular_values, Vt = svd(outside)
+        scale = max(self.norm_A, norm2(rows))
         rank = int(np.count_nonzero(singular_values > self.rtol * scale))
         rhs_rotated = _left(U.T, rhs_outside)
         magnitudes = _left(np.abs(U.T), magnitudes)
