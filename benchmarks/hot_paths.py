@@ -351,39 +351,65 @@ def _design(section: Section, config: Config) -> float:
 
 
 def _chain(section: Section, config: Config) -> float:
+    """The 20 ms chain, warm (the same plant each call: the plant-level analyses come
+    from their memos) and cold (a new plant each call, one bit of B changed: every
+    plant-level analysis computed); returns the warm time."""
+    import control
+
     plant, reference, T_u = stage_case()
-    parts = {}
+    runs = config.pick(30, 3)
 
-    def chain():
-        begin = time.perf_counter()
-        xd = mrff.state_trajectory(plant, reference)
-        middle = time.perf_counter()
-        ff = mrff.MultirateFeedforward(plant, T_u=T_u)
-        designed = time.perf_counter()
-        signal = ff.input(xd, duration=0.02)
-        fed = time.perf_counter()
-        result = mrff.simulate(plant, signal)
-        simulated = time.perf_counter()
-        errors = mrff.tracking_errors(result, reference)
-        end = time.perf_counter()
-        for key, value in (
-            ("state_trajectory", middle - begin),
-            ("MultirateFeedforward", designed - middle),
-            ("input", fed - designed),
-            ("simulate", simulated - fed),
-            ("tracking_errors", end - simulated),
-        ):
-            parts[key] = min(parts.get(key, float("inf")), value)
-        return errors
+    def fresh(k: int):
+        # the same stage, B changed in its last bits: a plant no memo has seen
+        return control.ss(
+            plant.A,
+            plant.B * (1.0 + k * 2.0**-50),
+            plant.C,
+            plant.D,
+            inputs=plant.input_labels,
+            outputs=plant.output_labels,
+            states=plant.state_labels,
+            name=plant.name,
+        )
 
-    elapsed, _ = best_of(chain, config.pick(30, 3))
+    def timed(plants):
+        parts: dict[str, float] = {}
+        best = float("inf")
+        for case in plants:
+            begin = time.perf_counter()
+            xd = mrff.state_trajectory(case, reference)
+            middle = time.perf_counter()
+            ff = mrff.MultirateFeedforward(case, T_u=T_u)
+            designed = time.perf_counter()
+            signal = ff.input(xd, duration=0.02)
+            fed = time.perf_counter()
+            result = mrff.simulate(case, signal)
+            simulated = time.perf_counter()
+            mrff.tracking_errors(result, reference)
+            end = time.perf_counter()
+            best = min(best, end - begin)
+            for key, value in (
+                ("state_trajectory", middle - begin),
+                ("MultirateFeedforward", designed - middle),
+                ("input", fed - designed),
+                ("simulate", simulated - fed),
+                ("tracking_errors", end - simulated),
+            ):
+                parts[key] = min(parts.get(key, float("inf")), value)
+        return best, parts
+
+    warm, warm_parts = timed([plant] * runs)
+    cold, cold_parts = timed([fresh(k) for k in range(1, runs + 1)])
+
+    def steps(parts):
+        return ", ".join(f"{key} {seconds(value)}" for key, value in parts.items())
+
     section.text(
-        f"The paper's 20 ms move, whole chain: {seconds(elapsed)} (best of the runs); the "
-        "best time of each step: "
-        + ", ".join(f"{key} {seconds(value)}" for key, value in parts.items())
-        + "."
+        f"The paper's 20 ms move, whole chain, best of {runs} runs: warm (the same plant each "
+        f"call) {seconds(warm)} ({steps(warm_parts)}); cold (a new plant each call, so "
+        f"every plant-level analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
     )
-    return elapsed
+    return warm
 
 
 def run(config: Config) -> Section:

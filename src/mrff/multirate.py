@@ -618,6 +618,7 @@ def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _De
     n = A_c.shape[0]
     balanced = balance(A_c, B_c, C_c)
     lifter = _Lifter(A_c, B_c, T_u)
+    choice = None
     if indices is None:
         choice = _admissible_choices(A_c, B_c, C_c, T_u, plant_key, balanced, lifter)[0]
         indices = choice.indices
@@ -640,10 +641,15 @@ def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _De
     lengths = _hold_lengths(indices)
     N = max(indices)
     lifted_B = lifter.lifted_B(indices, lengths)  # type: ignore[arg-type]
-    condition_number = _condition(lifted_B)
     rows, columns = _equilibration(lifted_B)
     equilibrated = lifted_B * rows[:, None] * columns[None, :]
-    if not _invertible(_condition(equilibrated), n):
+    if choice is not None:
+        # an admissible choice: its condition number is that of this very lifted B, and
+        # its equilibrated B passed the invertibility test
+        condition_number = choice.condition_number
+    else:
+        condition_number = _condition(lifted_B)
+    if choice is None and not _invertible(_condition(equilibrated), n):
         raise InadmissibleIndicesError(
             f"indices {indices}: the lifted B is numerically singular (condition number "
             f"{_condition(equilibrated):.3g} after balancing); see mrff.admissible_indices "
