@@ -349,7 +349,9 @@ class Reference:
         if result is None:
             result = self._computed_taylor(piece, tau)
             result.setflags(write=False)
-            taylor = [entry for entry in memo if isinstance(entry, tuple) and entry[0] == "taylor"]
+            taylor = [
+                entry for entry in list(memo) if isinstance(entry, tuple) and entry[0] == "taylor"
+            ]
             for entry in taylor[: max(0, len(taylor) - 7)]:  # at most 8 kept
                 memo.pop(entry, None)
             memo[key] = result
@@ -423,7 +425,9 @@ class Reference:
         if values is None:
             values = self._evaluate_right(t, 0)
             values.setflags(write=False)
-            kept = [entry for entry in memo if isinstance(entry, tuple) and entry[0] == "values"]
+            kept = [
+                entry for entry in list(memo) if isinstance(entry, tuple) and entry[0] == "values"
+            ]
             for entry in kept[: max(0, len(kept) - 3)]:  # at most 4 kept
                 memo.pop(entry, None)
             memo[key] = values

@@ -225,8 +225,11 @@ def _square_core(A, B, C, D, method: str, rtol) -> Core:
 def _frozen(core: Core) -> Core:
     """``core`` with read-only copies of its arrays (it is shared through :data:`_CORES`)."""
     return Core(
-        *(read_only(value) for value in (core.J, core.G1, core.X_slow, core.fast)),
-        read_only(core.orders),
+        J=read_only(core.J),
+        G1=read_only(core.G1),
+        X_slow=read_only(core.X_slow),
+        fast=read_only(core.fast),
+        orders=read_only(core.orders),
     )
 
 
@@ -745,15 +748,20 @@ class StateTrajectory:
         self._A = A
         self._B = B  # factored when u_d is first asked for (_B_factors)
         self.input_allocation = None if input_allocation is None else read_only(input_allocation)
-        zeros = np.linalg.eigvals(core.J) if core.J.size else np.zeros(0, dtype=complex)
-        self.zeros = read_only(zeros[np.lexsort((zeros.imag, zeros.real))])
-        # judged against the balanced zero dynamics (scale-invariant, mrff.numerics.staircase)
-        on_axis = np.abs(zeros.real) <= axis_rtol * zero_scale(core.J)
-        if np.any(on_axis):
-            raise UnsupportedPlantError(
-                f"plant has invariant zeros on or near the imaginary axis ({zeros[on_axis]}); "
-                "neither a causal nor an anti-causal inverse exists for them"
-            )
+        if core.J.size == 0:  # no zeros: none to sort or to judge
+            self.zeros = read_only(np.zeros(0, dtype=complex))
+        else:
+            zeros = np.linalg.eigvals(core.J)
+            self.zeros = read_only(zeros[np.lexsort((zeros.imag, zeros.real))])
+            # judged against the balanced zero dynamics (scale-invariant,
+            # mrff.numerics.staircase)
+            on_axis = np.abs(zeros.real) <= axis_rtol * zero_scale(core.J)
+            if np.any(on_axis):
+                raise UnsupportedPlantError(
+                    f"plant has invariant zeros on or near the imaginary axis "
+                    f"({zeros[on_axis]}); neither a causal nor an anti-causal inverse "
+                    "exists for them"
+                )
         _check_smoothness(reference, core.orders)
         self._build(core, preactuation_tol)
 

@@ -250,7 +250,9 @@ def svd(matrix: np.ndarray, *, compute_uv: bool = True, full_matrices: bool = Tr
         If the SVD does not converge, as numpy does.
     """
     if matrix.size == 0 or matrix.dtype != np.float64:
-        return np.linalg.svd(matrix, compute_uv=compute_uv, full_matrices=full_matrices)
+        if compute_uv:
+            return np.linalg.svd(matrix, full_matrices=full_matrices)
+        return np.linalg.svd(matrix, compute_uv=False)
     U, singular_values, Vt, info = _GESDD(
         matrix, compute_uv=int(compute_uv), full_matrices=int(full_matrices)
     )
