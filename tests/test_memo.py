@@ -54,14 +54,15 @@ def _with_zeros():
 
 
 def _clear_plant_memos():
+    staircase.clear_memos()
     for memo in (
         trajectory_module._CORES,
         multirate_module._DESIGNS,
         multirate_module._CHOICES,
         staircase._MODES,
     ):
-        memo.clear()
-    staircase._EXPONENT_CACHE.clear()
+        assert len(memo) == 0
+    assert not staircase._EXPONENT_CACHE
 
 
 def _trajectory_values(trajectory, instants):

@@ -284,6 +284,19 @@ def content_key(*arrays: np.ndarray) -> tuple:
     return (tuple(layout), digest.digest())
 
 
+#: Every :class:`Memo` made (for :func:`clear_memos`).
+_MEMOS: list = []
+
+
+def clear_memos() -> None:
+    """Forget every plant-level analysis kept (every :class:`Memo` and the balancing
+    exponents), e.g. to time the analyses themselves: the next call computes them anew.
+    (A :class:`mrff.Reference` keeps its own derived values; a new one has none.)"""
+    for memo in list(_MEMOS):
+        memo.clear()
+    _EXPONENT_CACHE.clear()
+
+
 class Memo:
     """A small, thread-safe, least-recently-used memo of plant-level analyses.
 
@@ -297,6 +310,7 @@ class Memo:
         self._size = size
         self._entries: dict = {}
         self._lock = threading.Lock()
+        _MEMOS.append(self)
 
     def get(self, key):
         """The value stored under ``key`` (now the most recently used), or None."""
