@@ -261,11 +261,12 @@ def svd(matrix: np.ndarray, *, compute_uv: bool = True, full_matrices: bool = Tr
     return (U, singular_values, Vt) if compute_uv else singular_values
 
 
-def norm2(matrix: np.ndarray) -> float:
-    """``numpy.linalg.norm(matrix, 2)``: the largest singular value (:func:`svd`)."""
+def norm2(matrix: np.ndarray) -> np.float64:
+    """``numpy.linalg.norm(matrix, 2)``: the largest singular value (:func:`svd`), a numpy
+    float as numpy's (so that products with it promote as before)."""
     if matrix.size == 0:
-        return float(np.linalg.norm(matrix, 2))
-    return float(svd(matrix, compute_uv=False)[0])
+        return np.float64(np.linalg.norm(matrix, 2))
+    return np.float64(svd(matrix, compute_uv=False)[0])
 
 
 _GESDD = scipy.linalg.lapack.dgesdd
