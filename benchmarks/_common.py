@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import pickle
 import subprocess
 import sys
 import time
@@ -83,6 +84,25 @@ def best_of(function: Callable[[], object], repeats: int) -> tuple[float, object
     for _ in range(max(1, repeats)):
         begin = time.perf_counter()
         result = function()
+        best = min(best, time.perf_counter() - begin)
+    return best, result
+
+
+def best_of_cold(
+    function: Callable[..., object], repeats: int, *references
+) -> tuple[float, object]:
+    """:func:`best_of` for calls that analyse a plant: before each (untimed), mrff forgets
+    every plant-level analysis it keeps (``clear_memos``) and ``function`` gets fresh
+    copies of the ``references`` (unpickled: without the values a Reference keeps), so
+    each call computes everything, as the first call on a new plant and move does."""
+    from mrff.numerics.staircase import clear_memos
+
+    best, result = float("inf"), None
+    for _ in range(max(1, repeats)):
+        clear_memos()
+        copies = [pickle.loads(pickle.dumps(reference)) for reference in references]
+        begin = time.perf_counter()
+        result = function(*copies)
         best = min(best, time.perf_counter() - begin)
     return best, result
 

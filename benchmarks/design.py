@@ -17,7 +17,7 @@ import control
 import numpy as np
 
 import mrff
-from benchmarks._common import Config, Section, Target, best_of, seconds
+from benchmarks._common import Config, Section, Target, best_of, best_of_cold, seconds
 from mrff.errors import MRFFError
 
 TARGET_N, TARGET_M, TARGET_SECONDS = 100, 6, 1.0
@@ -94,8 +94,8 @@ def run(config: Config) -> Section:
             repeats = 1 if n >= 100 and (n, m) != (TARGET_N, TARGET_M) else config.repeats
             repeats = min(repeats, 3) if n >= 50 else repeats
             try:
-                st_time, trajectory = best_of(lambda p=plant, r=reference: _st(p, r), repeats)
-                ff_time, design = best_of(lambda p=plant, i=indices: _ff(p, i), repeats)
+                st_time, trajectory = best_of_cold(lambda r, p=plant: _st(p, r), repeats, reference)
+                ff_time, design = best_of_cold(lambda p=plant, i=indices: _ff(p, i), repeats)
                 total = st_time + ff_time  # the same best-of runs as the two columns
                 cond = f"{design.condition_number:.1e}"
             except MRFFError as exc:
@@ -107,7 +107,7 @@ def run(config: Config) -> Section:
             if n <= DEFAULT_SEARCH_MAX_N:
                 try:
                     # the default design: MultirateFeedforward picks the indices itself
-                    search_time, chosen = best_of(
+                    search_time, chosen = best_of_cold(
                         lambda p=plant: _ff(p, None), 1 if n >= 50 else min(3, repeats)
                     )
                     default_time = st_time + search_time

@@ -14,6 +14,7 @@ from benchmarks._common import (
     Section,
     Target,
     best_of,
+    best_of_cold,
     count,
     repeats_for,
     seconds,
@@ -55,11 +56,12 @@ def run(config: Config) -> Section:
 
     frames = config.pick(TARGET_FRAMES, 10**4)
 
-    def chain():
-        xd = mrff.state_trajectory(plant, reference)
+    def chain(move):
+        xd = mrff.state_trajectory(plant, move)
         return mrff.MultirateFeedforward(plant, T_u=T_u).input(xd, duration=frames * design.T_f)
 
-    elapsed, _ = best_of(chain, config.pick(config.repeats, 2))
+    # every analysis computed in each run (no memo of the plant or the move)
+    elapsed, _ = best_of_cold(chain, config.pick(config.repeats, 2), reference)
     section.text(
         f"Whole chain for {count(frames)} frames (state_trajectory + MultirateFeedforward "
         f"(default index search) + input): {seconds(elapsed)}."

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import gc
 import os
+import pickle
 import time
 import tracemalloc
 import warnings
@@ -37,6 +38,7 @@ from benchmarks._common import (
     Section,
     Target,
     best_of,
+    best_of_cold,
     count,
     last_json_line,
     seconds,
@@ -299,6 +301,7 @@ _SCRIPT = """
 import json, time, warnings, numpy as np, mrff
 from benchmarks._common import stage_case
 from benchmarks.design import random_plant
+from mrff.numerics.staircase import clear_memos
 def best(f, r):
     b = float('inf')
     for _ in range(r):
@@ -310,6 +313,9 @@ def chain():
     ff = mrff.MultirateFeedforward(plant, T_u=T_u)
     result = mrff.simulate(plant, ff.input(xd, duration=0.02))
     return mrff.tracking_errors(result, reference)
+def design():  # the plant analysed anew each call (no memo)
+    clear_memos()
+    return mrff.MultirateFeedforward(big, T_u=200e-6, indices={indices})
 xd = mrff.state_trajectory(plant, reference)
 ff = mrff.MultirateFeedforward(plant, T_u=T_u)
 signal = mrff.FeedforwardSignal.from_array(
@@ -319,7 +325,7 @@ out = {{
     "chain": best(chain, 20),
     "input": best(lambda: ff.input(xd, duration={frames} * ff.T_f), 5),
     "simulate": best(lambda: mrff.simulate(plant, signal), 5),
-    "design": best(lambda: mrff.MultirateFeedforward(big, T_u=200e-6, indices={indices}), 3),
+    "design": best(design, 3),
 }}
 print(json.dumps(out))
 """
@@ -372,7 +378,7 @@ def _design(section: Section, config: Config) -> float:
     n, m = config.pick((200, 8), (16, 2))
     plant = random_plant(n, m, np.random.default_rng(2024))
     indices = (n // m,) * m
-    elapsed, design = best_of(
+    elapsed, design = best_of_cold(  # each call analyses the plant anew (no memo)
         lambda: mrff.MultirateFeedforward(plant, T_u=200e-6, indices=indices),
         config.pick(3, 1),
     )
@@ -405,12 +411,14 @@ def _chain(section: Section, config: Config) -> float:
             name=plant.name,
         )
 
-    def timed(plants):
+    def timed(plants, cold: bool):
         parts: dict[str, float] = {}
         best = float("inf")
         for case in plants:
+            # cold: also a fresh copy of the move (without the values a Reference keeps)
+            move = pickle.loads(pickle.dumps(reference)) if cold else reference
             begin = time.perf_counter()
-            xd = mrff.state_trajectory(case, reference)
+            xd = mrff.state_trajectory(case, move)
             middle = time.perf_counter()
             ff = mrff.MultirateFeedforward(case, T_u=T_u)
             designed = time.perf_counter()
@@ -418,7 +426,7 @@ def _chain(section: Section, config: Config) -> float:
             fed = time.perf_counter()
             result = mrff.simulate(case, signal)
             simulated = time.perf_counter()
-            mrff.tracking_errors(result, reference)
+            mrff.tracking_errors(result, move)
             end = time.perf_counter()
             best = min(best, end - begin)
             for key, value in (
@@ -431,18 +439,18 @@ def _chain(section: Section, config: Config) -> float:
                 parts[key] = min(parts.get(key, float("inf")), value)
         return best, parts
 
-    warm, warm_parts = timed([plant] * runs)
-    cold, cold_parts = timed([fresh(k) for k in range(1, runs + 1)])
+    warm, warm_parts = timed([plant] * runs, cold=False)
+    cold, cold_parts = timed([fresh(k) for k in range(1, runs + 1)], cold=True)
 
     def steps(parts):
         return ", ".join(f"{key} {seconds(value)}" for key, value in parts.items())
 
     section.text(
         f"The paper's 20 ms move, whole chain, best of {runs} runs: warm (the same plant each "
-        f"call) {seconds(warm)} ({steps(warm_parts)}); cold (a new plant each call, so "
-        f"every plant-level analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
+        f"call) {seconds(warm)} ({steps(warm_parts)}); cold (a new plant and a fresh copy of "
+        f"the move each call, so every analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
     )
-    return warm
+    return warm, cold
 
 
 def run(config: Config) -> Section:
@@ -452,7 +460,7 @@ def run(config: Config) -> Section:
     _trajectory_row(section, config)
     failures = _exactness(section, config) + _exactness(section, config, long_move=True)
     design_seconds = _design(section, config)
-    chain_seconds = _chain(section, config)
+    chain_seconds, cold_chain_seconds = _chain(section, config)
     threads = _threads(section, config)
     if config.quick:
         return section
@@ -515,8 +523,9 @@ def run(config: Config) -> Section:
             design_seconds <= DESIGN_SECONDS,
         ),
         Target(
-            "the paper's 20 ms chain (state trajectory .. tracking errors)",
-            seconds(chain_seconds),
+            "the paper's 20 ms chain (state trajectory .. tracking errors), the same stage "
+            "again (plant analyses recalled); in brackets a new plant and move each call",
+            f"{seconds(chain_seconds)} ({seconds(cold_chain_seconds)} cold)",
             f"<= {seconds(CHAIN_SECONDS)}",
             chain_seconds <= CHAIN_SECONDS,
         ),

@@ -18,7 +18,7 @@ import control
 import numpy as np
 
 import mrff
-from benchmarks._common import Config, Section, best_of, count, seconds, stage_case
+from benchmarks._common import Config, Section, best_of, best_of_cold, count, seconds, stage_case
 from mrff.plant import plant_matrices
 
 
@@ -71,7 +71,7 @@ def run(config: Config) -> Section:
     instants = np.linspace(reference.start, first_break, 1001)[:-1]
     sympy_seconds, sympy_states = _sympy_eq19(plant, reference, instants)
     repeats = config.pick(config.repeats, 2)
-    build, trajectory = best_of(lambda: mrff.state_trajectory(plant, reference), repeats)
+    build, trajectory = best_of_cold(lambda r: mrff.state_trajectory(plant, r), repeats, reference)
     evaluate, states = best_of(lambda: trajectory(instants), repeats)
     scale = np.abs(sympy_states).max(axis=0)
     deviation = (np.abs(states - sympy_states).max(axis=0) / scale).max()
