@@ -32,6 +32,7 @@ they are inside, ``delay_alignment="clock"`` does exactly that, for a fixed cont
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import itertools
 import math
@@ -134,6 +135,11 @@ _INDEPENDENCE_FACTOR = 100.0
 #: Bytes of the per-chunk work arrays of :meth:`MultirateFeedforward.input`: frames are
 #: processed in chunks whose operands stay in the L2 cache (about 1 MB in all).
 _CHUNK_BYTES = 1024 * 1024
+
+#: Frames times n^2 below which :meth:`MultirateFeedforward.input` does not limit BLAS to
+#: one thread (:func:`mrff.numerics.recursion.one_blas_thread`): its products are then
+#: far below the sizes for which BLAS starts threads, and the limit costs ~30 us a call.
+_UNTHREADED_WORK = 65_536
 
 #: Fewest frames inside one polynomial sub-interval of ``x_d`` that
 #: :meth:`MultirateFeedforward.input` solves as one polynomial (a few solves and root
@@ -1099,7 +1105,9 @@ class MultirateFeedforward:
                 "trajectory's preactuation_tol"
             )
         t0 = float(reference.start)
-        with one_blas_thread():
+        # BLAS threads only matter for big products: a short horizon skips the limit's cost
+        small = (last - first) * self.n_states**2 < _UNTHREADED_WORK
+        with contextlib.nullcontext() if small else one_blas_thread():
             values, largest, trajectory_size = self._frame_inputs(state_trajectory, t0, first, last)
         self._warn_amplification(largest, trajectory_size, stacklevel=3)
         return FeedforwardSignal._on_grid(
