@@ -343,16 +343,23 @@ class Reference:
         """
         piece = np.ascontiguousarray(piece, dtype=np.intp)
         tau = np.ascontiguousarray(tau, dtype=float)
-        key = ("taylor", piece.tobytes(), tau.tobytes())
+        return self._kept(
+            ("taylor", piece.tobytes(), tau.tobytes()),
+            lambda: self._computed_taylor(piece, tau),
+            most=8,
+        )
+
+    def _kept(self, key: tuple, compute, *, most: int) -> np.ndarray:
+        """``compute()`` made read-only and kept under ``key`` among this reference's
+        derived values, at most ``most`` of the same kind (``key[0]``), oldest dropped."""
         memo = self._differences
         result = memo.get(key)
         if result is None:
-            result = self._computed_taylor(piece, tau)
+            result = compute()
             result.setflags(write=False)
-            taylor = [
-                entry for entry in list(memo) if isinstance(entry, tuple) and entry[0] == "taylor"
-            ]
-            for entry in taylor[: max(0, len(taylor) - 7)]:  # at most 8 kept
+            same = [entry for entry in list(memo) if isinstance(entry, tuple)]
+            same = [entry for entry in same if entry[0] == key[0]]
+            for entry in same[: max(0, len(same) - (most - 1))]:
                 memo.pop(entry, None)
             memo[key] = result
         return result
@@ -420,18 +427,7 @@ class Reference:
             values.setflags(write=False)
             return values
         key = ("values", np.ascontiguousarray(t).tobytes())
-        memo = self._differences
-        values = memo.get(key)
-        if values is None:
-            values = self._evaluate_right(t, 0)
-            values.setflags(write=False)
-            kept = [
-                entry for entry in list(memo) if isinstance(entry, tuple) and entry[0] == "values"
-            ]
-            for entry in kept[: max(0, len(kept) - 3)]:  # at most 4 kept
-                memo.pop(entry, None)
-            memo[key] = values
-        return values
+        return self._kept(key, lambda: self._evaluate_right(t, 0), most=4)
 
     def __call__(self, t, derivative: int = 0) -> np.ndarray:
         """Evaluate the reference or its exact derivative.
