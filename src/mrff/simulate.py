@@ -3,8 +3,11 @@
 For an input held on ``[t_k, t_k + T_u)`` the recursion ``x[k+1] = Phi x[k] + Gamma u[k]``
 with ``Phi = expm(A T_u)`` and ``Gamma = int_0^T_u expm(A s) ds B`` (eqs. 22-25) is exact: no
 ODE solver and no discretization error. States between samples come from ``Phi(tau)`` and
-``Gamma(tau)`` at the offset ``tau``. The recursion itself is evaluated block by block (see
-:func:`mrff.numerics.recursion.propagate`), so 10^6 samples take a few tens of milliseconds.
+``Gamma(tau)`` at the offset ``tau``. The recursion itself is evaluated block by block, the
+outputs from the same cache-sized products as the states (see
+:func:`mrff.numerics.recursion.propagate_observed`), so 10^6 samples take a few tens of
+milliseconds; the ZOH matrices and the block operators of a plant are kept for the next
+call.
 
 With an input delay ``tau`` (``input_delay``, by default the signal's own) the plant
 receives ``u(t - tau)``: a zero-order hold on the grid ``t_k + tau``, on which the same
@@ -19,8 +22,12 @@ the clock grid on which its frame instants lie.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import html
+import threading
 import warnings
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from numbers import Integral
@@ -41,8 +48,15 @@ from mrff.errors import (
     SimulationOverflowWarning,
 )
 from mrff.numerics.delay import ClockAlignedSignal, plant_side, split_delay
-from mrff.numerics.recursion import one_blas_thread, propagate
-from mrff.plant import PlantLike, as_plant, plant_matrices, zoh_matrices
+from mrff.numerics.recursion import one_blas_thread, propagate_observed
+from mrff.plant import (
+    PlantLike,
+    _labels,
+    _normalized,
+    as_plant,
+    plant_matrices,
+    zoh_matrices,
+)
 from mrff.reference import Reference, match_outputs
 from mrff.signal import (
     FeedforwardSignal,
@@ -307,7 +321,10 @@ def simulate(
     the block recursion agrees with the plain loop to a few ``eps`` without drift, also on
     undamped plants over 10^7 samples (:mod:`mrff.numerics.recursion`).
     """
-    continuous = as_plant(plant)
+    # the checked matrices and names, without building a python-control object (~0.1 ms)
+    A, B, C, D, input_names, output_names, state_names, _ = _normalized(plant)
+    n, m = B.shape
+    p = C.shape[0]
     if not isinstance(signal, FeedforwardSignal):
         raise MRFFTypeError(
             f"signal must be a FeedforwardSignal, got {type(signal).__name__}; build one with "
@@ -316,19 +333,23 @@ def simulate(
     delay = (
         signal.input_delay if input_delay is None else input_delay_value(input_delay, "input_delay")
     )
-    if delay and isinstance(signal, ClockAlignedSignal):  # reported on its clock grid
-        return _on_the_clock_grid(continuous, signal, delay, x0, t_eval, intersample)
-    if delay:  # the same motion on the plant's grid times + delay, undelayed
+    if delay:
+        continuous = as_plant(plant)
+        if isinstance(signal, ClockAlignedSignal):  # reported on its clock grid
+            return _on_the_clock_grid(continuous, signal, delay, x0, t_eval, intersample)
+        # the same motion on the plant's grid times + delay, undelayed
         shifted, x0 = plant_side(continuous, signal, delay, x0)
         return simulate(
             continuous, shifted, x0=x0, t_eval=t_eval, intersample=intersample, input_delay=0.0
         )
-    A, B, C, D = plant_matrices(continuous)
-    n, m = B.shape
-    p = C.shape[0]
+    names = (
+        _checked_names(state_names, n, "x"),
+        _checked_names(input_names, m, "u"),
+        _checked_names(output_names, p, "y"),
+    )
     if signal.n_inputs != m:
         raise DimensionError(
-            f"signal has {signal.n_inputs} inputs but the plant has {m} ({continuous.input_labels})"
+            f"signal has {signal.n_inputs} inputs but the plant has {m} ({list(names[1])})"
         )
     x0 = _initial_state(x0, n)
     if isinstance(intersample, bool) or not isinstance(intersample, Integral):
@@ -352,44 +373,18 @@ def simulate(
     T_u = signal.T_u
     u = np.asarray(signal.values)
     t_start = float(signal.times[0])
-    with one_blas_thread():
-        with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
-            Phi, Gamma = zoh_matrices(A, B, T_u)
-        if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
-            raise NonFiniteError(
-                f"the ZOH matrices expm(A T_u) over T_u = {T_u:g} s are not finite "
-                f"(||A|| T_u = {np.linalg.norm(A, 1) * T_u:.3g}): the plant grows beyond "
-                "double precision within one hold period; use a shorter T_u"
-            )
+    after_end = signal.value_after_end
+    # BLAS threads only matter for big products: a short run skips the limit's cost (its
+    # products are far below the sizes at which BLAS starts threads)
+    points = K + 1 + K * intersample + (0 if t_eval is None else t_eval.size)
+    small = points * (n + m) ** 2 < _UNTHREADED_WORK
+    with contextlib.nullcontext() if small else one_blas_thread():
+        Phi, Gamma = _zoh(A, B, T_u)
         with np.errstate(over="ignore", invalid="ignore"):  # reported below, as one warning
-            outputs = np.empty((K + 1, p))
-            C_T, D_T = C.T, D.T
-            feedthrough = bool(np.any(D))  # D = 0 (strictly proper): no u @ D^T at all
-            after_end = signal.value_after_end
-            finite = [True]
-
-            def observe(states, first, stop):
-                # y = C x + D u for the rows just written, while they are in the cache; the
-                # input at row K (after the last hold) follows the signal's after_end rule
-                block = np.matmul(states[first:stop], C_T, out=outputs[first:stop])
-                if feedthrough:
-                    held = min(stop, K)
-                    if held > first:
-                        block[: held - first] += u[first:held] @ D_T
-                    if stop > K:
-                        block[K - first] += after_end @ D_T
-                # the sum of finite values is finite unless it overflows (then the exact
-                # check below runs too): one pass over data that is in the cache
-                if finite[0] and not (
-                    np.isfinite(np.add.reduce(states[first:stop], axis=None))
-                    and np.isfinite(np.add.reduce(block, axis=None))
-                ):
-                    finite[0] = False
-
-            states = propagate(Phi, Gamma, u, x0, observe=observe)
-            times = np.arange(K + 1, dtype=float)
-            times *= T_u
-            times += t_start  # t_start + k T_u, rounded as before
+            # states and outputs from the same chunk-sized operands (no pass over the
+            # states for C x + D u; with D = 0 no D work at all)
+            states, outputs, finite = propagate_observed(Phi, Gamma, C, D, u, x0, after_end)
+            times = _sample_times(K + 1, t_start, T_u)
             extra_times = extra_states = extra_outputs = None
             if intersample:
                 extra_times, extra_states, extra_outputs = _uniform_intersample(
@@ -400,12 +395,91 @@ def simulate(
                 extra_times, extra_states, extra_outputs = _at_instants(
                     A, B, C, D, states, held, t_start, T_u, t_eval
                 )
-    if not finite[0] or extra_times is not None:
+    if not finite or extra_times is not None:
         _warn_if_not_finite(times, states, outputs, extra_times, extra_states, extra_outputs)
 
-    return _result(
-        continuous, signal, times, states, outputs, extra_times, extra_states, extra_outputs
-    )
+    return _result(names, signal, times, states, outputs, extra_times, extra_states, extra_outputs)
+
+
+def _checked_names(labels, count: int, prefix: str) -> tuple[str, ...]:
+    """:func:`mrff.plant._labels` as a tuple, remembered for names already checked (a
+    python-control plant passes the same names at every call)."""
+    if labels is None:
+        return _names_checked(None, count, prefix)
+    if isinstance(labels, (str, bytes)):  # refused by _labels, in its words
+        return tuple(_labels(labels, count, prefix))
+    try:
+        key = tuple(labels)
+        hash(key)
+    except TypeError:  # not a sequence of hashable names: _labels words the error
+        return tuple(_labels(labels, count, prefix))
+    return _names_checked(key, count, prefix)
+
+
+@functools.lru_cache(maxsize=128)
+def _names_checked(labels: tuple | None, count: int, prefix: str) -> tuple[str, ...]:
+    return tuple(_labels(None if labels is None else list(labels), count, prefix))
+
+
+#: Instants times (n + m)^2 below which :func:`simulate` does not limit BLAS to one thread
+#: (:func:`mrff.numerics.recursion.one_blas_thread`, ~20-30 us a call).
+_UNTHREADED_WORK = 65_536
+
+
+#: ``(Phi, Gamma)`` of recent ``(A, B, T_u)``, keyed by their bytes: repeated simulations
+#: of one plant skip the matrix exponential.
+_ZOH_CACHE: OrderedDict = OrderedDict()
+_ZOH_CACHE_ENTRIES = 16
+_ZOH_CACHE_SIZE = 4096  # entries of A and B
+_ZOH_CACHE_LOCK = threading.Lock()
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, T_u: float) -> tuple[np.ndarray, np.ndarray]:
+    """``zoh_matrices(A, B, T_u)`` (read-only, cached), refused when not finite."""
+    key = (A.shape, B.shape, float(T_u), A.tobytes(), B.tobytes())
+    with _ZOH_CACHE_LOCK:
+        found = _ZOH_CACHE.get(key)
+        if found is not None:
+            _ZOH_CACHE.move_to_end(key)
+            return found
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+        Phi, Gamma = zoh_matrices(A, B, T_u)
+    if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
+        raise NonFiniteError(
+            f"the ZOH matrices expm(A T_u) over T_u = {T_u:g} s are not finite "
+            f"(||A|| T_u = {np.linalg.norm(A, 1) * T_u:.3g}): the plant grows beyond "
+            "double precision within one hold period; use a shorter T_u"
+        )
+    found = (read_only(np.ascontiguousarray(Phi)), read_only(np.ascontiguousarray(Gamma)))
+    if A.size + B.size <= _ZOH_CACHE_SIZE:  # small plants, where expm is the main cost
+        with _ZOH_CACHE_LOCK:
+            _ZOH_CACHE[key] = found
+            while len(_ZOH_CACHE) > _ZOH_CACHE_ENTRIES:
+                _ZOH_CACHE.popitem(last=False)
+    return found
+
+
+#: Instants computed per step of :func:`_sample_times` (a few hundred KB, in the cache).
+_TIMES_CHUNK = 32768
+
+
+def _sample_times(count: int, t_start: float, T_u: float) -> np.ndarray:
+    """``t_start + k T_u`` for ``k = 0..count-1``, rounded as ``float(k) * T_u + t_start``,
+    written once, chunk by chunk (no full-size temporary, no second pass)."""
+    if count <= _TIMES_CHUNK:
+        times = np.arange(count, dtype=float)
+        times *= T_u
+        times += t_start
+        return times
+    times = np.empty(count)
+    counting = np.arange(_TIMES_CHUNK, dtype=float)  # k of the chunk: exact integers
+    for first in range(0, count, _TIMES_CHUNK):
+        part = times[first : first + _TIMES_CHUNK]
+        size = part.size
+        np.multiply(counting[:size], T_u, out=part)
+        part += t_start
+        counting += _TIMES_CHUNK  # exact below 2^53
+    return times
 
 
 def _on_the_clock_grid(plant, signal, delay, x0, t_eval, intersample) -> SimulationResult:
@@ -501,7 +575,14 @@ def _on_the_clock_grid(plant, signal, delay, x0, t_eval, intersample) -> Simulat
 
 def _result(plant, signal, times, states, outputs, extra_times, extra_states, extra_outputs):
     """The :class:`SimulationResult` of ``signal`` on ``plant`` (arrays frozen in place; the
-    inputs are the signal's own read-only values)."""
+    inputs are the signal's own read-only values). ``plant`` may be given as its
+    ``(state, input, output)`` names."""
+    if isinstance(plant, tuple):
+        state_names, input_names, output_names = plant
+    else:
+        state_names = tuple(plant.state_labels)
+        input_names = tuple(plant.input_labels)
+        output_names = tuple(plant.output_labels)
     return SimulationResult(
         times=_freeze(times),
         states=_freeze(states),
@@ -509,9 +590,9 @@ def _result(plant, signal, times, states, outputs, extra_times, extra_states, ex
         inputs=np.asarray(signal.values),
         T_u=signal.T_u,
         samples_per_frame=signal.samples_per_frame,
-        state_names=tuple(plant.state_labels),
-        input_names=tuple(plant.input_labels),
-        output_names=tuple(plant.output_labels),
+        state_names=state_names,
+        input_names=input_names,
+        output_names=output_names,
         intersample_times=_freeze(extra_times),
         intersample_states=_freeze(extra_states),
         intersample_outputs=_freeze(extra_outputs),

@@ -1,40 +1,55 @@
 """Fast exact evaluation of ``x[k+1] = Phi x[k] + Gamma u[k]`` (block-recursive).
 
 A Python loop over 10^6 samples takes seconds. Here the samples are cut into blocks of
-``L``: a short loop runs over the block boundaries only, and then every state inside every
-block comes from one batched product with the powers ``[Phi^j]`` and the block-Toeplitz
-impulse response ``[Phi^(j-1-i) Gamma]``. No modal diagonalization is used (it would lose
-digits when the eigenvectors are ill-conditioned).
+``L`` and no Python loop runs over more than a handful of steps:
+
+1. the forced part of every block boundary, ``f_b = sum_i Phi^(L-1-i) Gamma u[bL+i]``,
+   comes from one product per chunk of blocks;
+2. the boundaries ``x[(b+1)L] = Phi^L x[bL] + f_b`` are the same kind of recursion, on
+   ``(Phi^L, I, f)``: it is solved by the same method, nested, until at most
+   :data:`_SHORT_LOOP` boundaries are left, which a short loop steps with ``Phi^L`` in
+   double-double;
+3. every state inside every block, and with :func:`propagate_observed` every output
+   ``C x + D u``, comes from one product per chunk, ``[x[bL] | u[bL..bL+L-1]]`` against
+   the powers ``[Phi^j]`` and the block-Toeplitz impulse response ``[Phi^(j-1-i) Gamma]``
+   (the rows of a block's first half skip the inputs they do not depend on). The chunks
+   are cache-sized and the products write straight into the result.
+
+Runs longer than :data:`_SEGMENT_SAMPLES` are cut into segments, each started from the last
+state of the one before, so the temporaries (``f``, the boundaries) stay small and the time
+per sample does not grow with ``K``. No modal diagonalization is used (it would lose digits
+when the eigenvectors are ill-conditioned). The operators of a ``(Phi, Gamma, L, C, D)``
+are built once and cached (:func:`_operators`).
 
 Why the powers are computed in double-double
 --------------------------------------------
-The boundary recursion ``x[(b+1)L] = Phi^L x[bL] + f_b`` runs over ``K / L`` steps (and,
-nested, over ``K / L^2`` steps with ``Phi^(L^2)``, ...). A ``Phi^L`` formed by ``L``
-rounded products differs from the exact power of the double matrix ``Phi`` by a *fixed*
-``delta ~ L eps``; on an undamped plant (a double integrator, an undamped mode) nothing
-damps that error, so it adds up coherently, ``(K / L) delta ~ K eps``: 1.7e-12 of the
-state after 2x10^5 samples of an undamped 50 Hz mode, where the plain loop, whose
-roundings are independent from step to step, stays at 5e-14 (about ``sqrt(K) eps``).
-So the powers are formed as unevaluated sums ``hi + lo`` of two doubles, with error-free
-matrix products (Ozaki's splitting, :func:`_dd_product`), accurate to ``~2^-72``; the
-boundary steps apply ``hi + lo``, and the states inside a block use ``hi``, the correctly
-rounded power, whose error does not propagate beyond its block. The error is then a few
-``eps`` per level of nesting plus the independent roundings of the steps: no drift.
+The boundary recursion on ``Phi^L`` (and, nested, on ``Phi^(L^2)``, ...) spans the whole
+run. A ``Phi^L`` formed by ``L`` rounded products differs from the exact power of the
+double matrix ``Phi`` by a *fixed* ``delta ~ L eps``; on an undamped plant (a double
+integrator, an undamped mode) nothing damps that error, so it adds up coherently,
+``(K / L) delta ~ K eps``: 1.7e-12 of the state after 2x10^5 samples of an undamped 50 Hz
+mode, where the plain loop, whose roundings are independent from step to step, stays at
+5e-14 (about ``sqrt(K) eps``). So the powers are formed as unevaluated sums ``hi + lo`` of
+two doubles, with error-free matrix products (Ozaki's splitting, :func:`_dd_product`),
+accurate to ``~2^-72``, and each level's ``Phi^L`` is handed to the next in double-double;
+the boundary steps of the short loops apply ``hi + lo``, every product uses ``hi``, the
+correctly rounded power, and a state computed from a boundary does not feed any later
+boundary. The error is then a few ``eps`` per level of nesting (plus, over very long runs,
+a few ``eps`` per segment): no drift.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import threading
+from collections import OrderedDict
 from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["one_blas_thread", "propagate", "propagate_sequential"]
-
-#: Longest loop over block boundaries; longer ones are cut into blocks again.
-_LOOP_LIMIT = 256
+__all__ = ["one_blas_thread", "propagate", "propagate_observed", "propagate_sequential"]
 
 #: Bits of each factor that the slices of :func:`_slices` capture in total: what is left,
 #: and the slice products below it, are ``<= 2^-72`` of the largest entries (``1e-6 eps``).
@@ -43,7 +58,7 @@ _CAPTURED_BITS = 72
 
 #: Rows of the in-block product computed at a time: the chunk's operands and result stay
 #: in the L2 cache (a few hundred KB), so every output byte is written once, in place.
-_CHUNK_BYTES = 256 * 1024
+_CHUNK_BYTES = 512 * 1024
 
 
 # ---- BLAS threads ----------------------------------------------------------------------------
@@ -110,12 +125,17 @@ def one_blas_thread() -> _OneBlasThread:
     return _OneBlasThread()
 
 
-def _block_length(n: int, m: int, K: int) -> int:
-    # the in-block product costs K L n m flops and the boundary loop K / L Python steps;
-    # L = 16 balances them for the sizes here (measured on the stage: 16 beats 8 and 32 by
-    # 10-25 %), smaller for big systems
-    length = 16 if n * m <= 1024 else 8
-    return max(1, min(length, K))
+def _block_length(n: int, m: int) -> int:
+    # the in-block product costs about n (n + L m) multiply-adds per sample and the nested
+    # boundary recursion (every level about as costly per row) 1 / L of the samples
+    return _BLOCK if n * m <= 1024 else 8
+
+
+_BLOCK = 16
+
+#: Block length of the nested boundary recursions (their inputs are n-dimensional, so a
+#: shorter block keeps their products as cheap per row as the top level's).
+_NESTED_BLOCK = 8
 
 
 # ---- error-free products (double-double powers) --------------------------------------------
@@ -221,6 +241,149 @@ def _dd_powers(base_hi: np.ndarray, base_lo: np.ndarray, L: int) -> tuple[np.nda
 
 
 # ---- the recursion -------------------------------------------------------------------------
+class _Operators:
+    """What the block recursion needs for one ``(Phi_hi + Phi_lo, Gamma, L)`` and, for
+    :func:`propagate_observed`, one ``(C, D)``: built once per plant and period and kept
+    in a small cache (:func:`_operators`), since the double-double powers alone cost
+    about a millisecond. :meth:`nested` holds those of the boundary recursion
+    ``(Phi^L, I)``, built at its first use."""
+
+    __slots__ = (
+        "C",
+        "D",
+        "Gamma",
+        "L",
+        "Phi_L",
+        "Phi_L_lo",
+        "_nested",
+        "feedthrough",
+        "free_T",
+        "half",
+        "nbytes",
+        "pieces",
+        "reach",
+        "stacked",
+        "stacked_out",
+        "to_boundary_T",
+        "toeplitz_T",
+    )
+
+    def __init__(self, Phi_hi, Phi_lo, Gamma, L, C=None, D=None):
+        n, m = Gamma.shape
+        self.L, self.Gamma = L, Gamma.copy()  # a copy: the cache outlives the caller's
+        # powers[j] = Phi^j (correctly rounded) for j = 0..L; responses[j] = Phi^j Gamma
+        powers, powers_lo = _dd_powers(Phi_hi, Phi_lo, L)
+        responses = powers[:L] @ Gamma
+        # block boundaries: x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i]
+        self.to_boundary_T = np.ascontiguousarray(
+            responses[::-1].transpose(1, 0, 2).reshape(n, L * m).T
+        )
+        self.Phi_L, self.Phi_L_lo = powers[L].copy(), powers_lo[L].copy()
+        # in-block states: x[bL + j] = Phi^j x[bL] + sum_{i<j} Phi^(j-1-i) Gamma u[bL+i],
+        # as one product [x[bL] | u[bL..bL+L-1]] @ [free; toeplitz]^T per block
+        toeplitz = np.zeros((L, n, L, m))
+        for j in range(1, L):
+            toeplitz[j, :, :j, :] = responses[j - 1 :: -1].transpose(1, 0, 2)
+        self.stacked = np.concatenate(
+            [powers[:L].reshape(L * n, n).T, toeplitz.reshape(L * n, L * m).T], axis=0
+        )  # (n + L m, L n)
+        self.free_T, self.toeplitz_T = self.stacked[:n], self.stacked[n:]
+        self.stacked_out = None
+        self.C = None if C is None else C.copy()
+        self.D = None if D is None else D.copy()
+        self.feedthrough = D is not None and bool(np.any(D))
+        if C is not None:
+            # outputs y[bL + j] = C x[bL + j] + D u[bL + j] from the same operand: the
+            # columns C [Phi^j | toeplitz_j], plus D at input j (none when D = 0)
+            p = C.shape[0]
+            out = (self.stacked.reshape(n + L * m, L, n) @ C.T).reshape(n + L * m, L * p)
+            if self.feedthrough:
+                for j in range(L):
+                    out[n + j * m : n + (j + 1) * m, j * p : (j + 1) * p] += D.T
+            self.stacked_out = out
+        # the largest column sum of |operator|: with operands below M, every partial sum
+        # of the products is below M times this (the overflow bound of _segment)
+        columns = [self.stacked] if C is None else [self.stacked, self.stacked_out]
+        self.reach = max(float(np.abs(c).sum(axis=0).max(initial=0.0)) for c in columns)
+        # the rows j < H of a block need only u[bL..bL+H-1] (the Toeplitz part is block
+        # lower triangular): the first half's products skip the zero rows, a fifth fewer
+        # multiply-adds than one product over the whole block
+        self.half = L // 2 if L >= 4 else 0
+        widths = (n,) if C is None else (n, C.shape[0])
+        self.pieces = [self._pieces(c, w) for c, w in zip(columns, widths, strict=True)]
+        self.nbytes = 2 * sum(c.nbytes for c in columns)
+        self._nested = None
+
+    def _pieces(self, operator: np.ndarray, width: int) -> list[tuple[int, slice, np.ndarray]]:
+        """``(operand columns, result columns, operator)`` of the products of one block."""
+        H, n, m = self.half, *self.Gamma.shape
+        if not H:
+            return [(operator.shape[0], slice(None), operator)]
+        first = np.ascontiguousarray(operator[: n + H * m, : H * width])
+        second = np.ascontiguousarray(operator[:, H * width :])
+        return [
+            (n + H * m, slice(0, H * width), first),
+            (operator.shape[0], slice(H * width, None), second),
+        ]
+
+    def nested(self) -> _Operators:
+        """The operators of the boundary recursion ``x[(b+1)L] = Phi^L x[bL] + forced``."""
+        nested = self._nested
+        if nested is None:  # two threads may both build it: the same result
+            n = self.Gamma.shape[0]
+            nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), min(self.L, _NESTED_BLOCK))
+            if nested.nbytes <= _CACHE_ENTRY_BYTES:  # kept with its parent when small
+                self._nested = nested
+        return nested
+
+
+def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
+    # powers past the float range (an unstable plant, a deep level) are only used where
+    # the states overflow too: they are built without warnings
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _Operators(Phi_hi, Phi_lo, Gamma, L, C, D)
+
+
+#: Recently built operators, keyed by the bytes of their matrices (least recently used
+#: dropped first). Operators above _CACHE_ENTRY_BYTES (plants of more than a dozen states or
+#: so, whose simulation costs far more than building them) are not kept, nor are nested
+#: ones of that size: at most a few MB in all.
+_CACHE: OrderedDict = OrderedDict()
+_CACHE_ENTRIES = 8
+_CACHE_ENTRY_BYTES = 256 * 2**10
+_CACHE_LOCK = threading.Lock()
+
+
+def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
+    """The cached :class:`_Operators` of ``(Phi, Gamma, L, C, D)`` (built on a miss)."""
+    key = (
+        Phi.shape,
+        Gamma.shape,
+        L,
+        Phi.tobytes(),
+        Gamma.tobytes(),
+        None if C is None else (C.shape, C.tobytes(), D.tobytes()),
+    )
+    with _CACHE_LOCK:
+        found = _CACHE.get(key)
+        if found is not None:
+            _CACHE.move_to_end(key)
+            return found
+    built = _build(Phi, np.zeros_like(Phi), Gamma, L, C, D)
+    if built.nbytes <= _CACHE_ENTRY_BYTES:
+        with _CACHE_LOCK:
+            _CACHE[key] = built
+            while len(_CACHE) > _CACHE_ENTRIES:
+                _CACHE.popitem(last=False)
+    return built
+
+
+def _chunk_rows(blocks: int, width: int) -> int:
+    """Blocks per chunk: the chunk's operand and results (``width`` doubles a block) stay
+    within :data:`_CHUNK_BYTES`."""
+    return max(1, min(blocks, _CHUNK_BYTES // (8 * width)))
+
+
 def propagate(
     Phi: np.ndarray,
     Gamma: np.ndarray,
@@ -243,7 +406,7 @@ def propagate(
     observe : callable, optional
         ``observe(states, first, stop)`` is called once rows ``first:stop`` of the result
         are final, chunk by chunk in time order (every row exactly once), while they are
-        still in the cache: :func:`mrff.simulate.simulate` computes its outputs there.
+        still in the cache.
 
     Returns
     -------
@@ -252,11 +415,11 @@ def propagate(
     Notes
     -----
     The result agrees with the recursion evaluated exactly (with the given double
-    ``Phi`` and ``Gamma``) to a few ``eps`` of the state scale per level of nesting, plus
-    independent roundings of at most a few hundred boundary steps; the error does not grow
-    like ``K eps`` on undamped plants (see the module notes). The states inside the blocks
-    are written chunk by chunk straight into the result (:data:`_CHUNK_BYTES`): no
-    temporary of the result's size.
+    ``Phi`` and ``Gamma``) to a few ``eps`` of the state scale per level of nesting (about
+    ``log_L K`` levels), plus a few ``eps`` per segment of :data:`_SEGMENT_SAMPLES`; the
+    error does not grow like ``K eps`` on undamped plants (see the module notes). The
+    states inside the blocks are written chunk by chunk straight into the result
+    (:data:`_CHUNK_BYTES`): no temporary of the result's size.
     """
     n, m = Gamma.shape
     K = u.shape[0]
@@ -265,82 +428,235 @@ def propagate(
         if observe is not None:
             observe(states, 0, 1)
         return states
-    L = _block_length(n, m, K) if block is None else max(2, min(int(block), K))
-    return _propagate(Phi, np.zeros_like(Phi), Gamma, u, x0, L, observe)
+    L = _block_length(n, m) if block is None else max(2, min(int(block), K))
+    ops = _operators(np.asarray(Phi, dtype=float), np.asarray(Gamma, dtype=float), L)
+    return _propagate(ops, u, x0, observe)
 
 
-def _propagate(
-    Phi_hi: np.ndarray,
-    Phi_lo: np.ndarray,
+def propagate_observed(
+    Phi: np.ndarray,
     Gamma: np.ndarray,
+    C: np.ndarray,
+    D: np.ndarray,
     u: np.ndarray,
     x0: np.ndarray,
-    L: int,
-    observe=None,
-) -> np.ndarray:
-    """:func:`propagate` with ``Phi = Phi_hi + Phi_lo`` given in double-double."""
+    u_end: np.ndarray,
+    *,
+    block: int | None = None,
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """States and outputs of ``x[k+1] = Phi x[k] + Gamma u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+    The outputs come from the same chunk-sized operands as the states (one extra product
+    with ``C [Phi^j | toeplitz_j]`` per chunk, ``D`` folded in), so no pass over the
+    states is needed for them.
+
+    Parameters
+    ----------
+    Phi, Gamma : ndarray of shapes (n, n), (n, m)
+    C, D : ndarray of shapes (p, n), (p, m)
+    u : ndarray of shape (K, m)
+    x0 : ndarray of shape (n,)
+    u_end : ndarray of shape (m,)
+        The input at ``k = K`` (after the last hold), for ``y[K]``.
+    block : int, optional
+        Block length ``L``; chosen from the sizes by default.
+
+    Returns
+    -------
+    states : ndarray of shape (K + 1, n)
+    outputs : ndarray of shape (K + 1, p)
+    finite : bool
+        True when every state and output is finite for sure; False when one may not be,
+        for the caller's exact check. Short runs are checked exactly; longer ones by a
+        bound (the largest operand, from sums of squares, times the operators' largest
+        column sum stays far below the float range), which costs one BLAS product per
+        chunk instead of a pass over the result.
+
+    Notes
+    -----
+    The same error as :func:`propagate` for the states; an output row differs from
+    ``C x[k] + D u[k]`` of the returned states by a few roundings of ``|C| |x| + |D| |u|``.
+    """
     n, m = Gamma.shape
     K = u.shape[0]
-    L = max(1, min(L, K))
-    blocks, rest = divmod(K, L)  # whole blocks, and the samples of a last partial one
+    if K == 0:
+        states = x0[None, :].astype(float)
+        outputs = states @ C.T + u_end[None, :] @ D.T
+        return states, outputs, bool(np.isfinite(states).all() and np.isfinite(outputs).all())
+    L = _block_length(n, m) if block is None else max(2, min(int(block), K))
+    Phi, Gamma = np.asarray(Phi, dtype=float), np.asarray(Gamma, dtype=float)
+    C, D = np.asarray(C, dtype=float), np.asarray(D, dtype=float)
+    ops = _operators(Phi, Gamma, L, C, D)
+    return _propagate(ops, u, x0, output=np.asarray(u_end, dtype=float))
+
+
+def _propagate(ops: _Operators, u: np.ndarray, x0: np.ndarray, observe=None, output=None):
+    """:func:`propagate` with the operators of ``(Phi, Gamma, L)``; with ``output`` (the
+    input after the end) :func:`propagate_observed`.
+
+    The samples are taken in segments of :data:`_SEGMENT_SAMPLES` (a multiple of ``L``),
+    each started from the last state of the one before: the temporaries (the block
+    boundaries, their forced parts) stay the size of a segment, reused from one to the
+    next, so the time per sample does not grow with ``K``.
+    """
+    n = ops.Gamma.shape[0]
+    K = u.shape[0]
     u = np.ascontiguousarray(u, dtype=float)
-    U = u[: blocks * L].reshape(blocks, L * m)  # row b: u[bL], ..., u[bL + L - 1] (a view)
+    x = np.asarray(x0, dtype=float)
+    states = np.empty((K + 1, n))
+    outputs = None if output is None else np.empty((K + 1, ops.C.shape[0]))
+    segment = max(1, _SEGMENT_SAMPLES // ops.L) * ops.L
+    # a short run is checked for overflow exactly at the end (cheaper than the bound)
+    bound = output is not None and K > _EXACT_CHECK_SAMPLES
+    finite = True
+    for first in range(0, K, segment):
+        stop = min(first + segment, K)
+        x, bounded = _segment(ops, u, x, states, outputs, first, stop, observe, output, bound)
+        finite = finite and bounded
+    if output is None:
+        return states
+    if not bound:
+        finite = bool(np.isfinite(states).all() and np.isfinite(outputs).all())
+    return states, outputs, finite
 
-    # powers[j] = Phi^j (correctly rounded) for j = 0..L; responses[j] = Phi^j Gamma
-    powers, powers_lo = _dd_powers(Phi_hi, Phi_lo, L)
-    responses = powers[:L] @ Gamma
 
-    # block boundaries: x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i]
-    to_boundary = responses[::-1].transpose(1, 0, 2).reshape(n, L * m)
-    forced = U @ to_boundary.T  # (blocks, n): 1/L of the result
-    Phi_L, Phi_L_lo = powers[L], powers_lo[L]
-    if blocks > _LOOP_LIMIT:
-        # the boundary recursion has the same form (Phi^L, I, forced): recurse on it, so
-        # no Python loop is longer than a few hundred steps
-        boundary = _propagate(Phi_L, Phi_L_lo, np.eye(n), forced, x0, L)
+def _segment(
+    ops: _Operators, u, x0, states, outputs, first: int, stop: int, observe, u_end, bound=False
+):
+    """Rows ``first:stop`` of ``states`` (and ``outputs``) from ``x[first] = x0``, and the
+    last row when ``stop == K``; returns ``x[stop]`` and, with ``bound``, whether the
+    overflow bound holds (True otherwise)."""
+    L, K = ops.L, u.shape[0]
+    n, m = ops.Gamma.shape
+    blocks = (stop - first) // L  # whole blocks (a last partial one: _last_rows)
+    observed = outputs is not None
+    if not blocks:  # fewer than L samples: one product from x0
+        return _last_rows(ops, u, x0[None, :], states, outputs, first, observe, u_end, bound)
+    U = u[first : first + blocks * L].reshape(blocks, L * m)  # row b: u[bL..bL+L-1], a view
+
+    # pass 1, chunk by chunk: the forced part of every block boundary,
+    # x[(b+1)L] = Phi^L x[bL] + sum_i Phi^(L-1-i) Gamma u[bL+i], and, for the overflow
+    # bound, the inputs' sum of squares while the chunk is in the cache
+    forced = np.empty((blocks, n))
+    ranges = []
+    step = _chunk_rows(blocks, L * m + n)
+    for row in range(0, blocks, step):
+        part = U[row : row + step]
+        np.matmul(part, ops.to_boundary_T, out=forced[row : row + step])
+        if bound:  # |u| <= sqrt(sum u^2): one BLAS product on data in the cache
+            flat = part.reshape(-1)
+            ranges.append(flat @ flat)
+    # the boundaries x[bL] are the same recursion again, on (Phi^L, I, forced), down to
+    # fewer than L of them (one product from x0); a handful of them (a short run, the
+    # deepest level) by steps with Phi^L in double-double, without building the nested
+    # operators: no Python loop over more than _SHORT_LOOP boundaries
+    if blocks > _SHORT_LOOP:
+        boundary = _propagate(ops.nested(), forced, x0)
     else:
         boundary = np.empty((blocks + 1, n))
         boundary[0] = x0
+        Phi_L, Phi_L_lo = ops.Phi_L, ops.Phi_L_lo
         for b in range(blocks):
             x = boundary[b]
             boundary[b + 1] = Phi_L @ x + (Phi_L_lo @ x + forced[b])
 
-    # in-block states: x[bL + j] = Phi^j x[bL] + sum_{i<j} Phi^(j-1-i) Gamma u[bL+i],
-    # written chunk by chunk into the result: (boundary @ free^T) in place, plus the
-    # forced part through a chunk-sized scratch buffer that stays in the cache
-    toeplitz = np.zeros((L, n, L, m))
-    for j in range(1, L):
-        toeplitz[j, :, :j, :] = responses[j - 1 :: -1].transpose(1, 0, 2)
-    free_T = powers[:L].reshape(L * n, n).T
-    toeplitz_T = toeplitz.reshape(L * n, L * m).T
-    states = np.empty((K + 1, n))
-    inside = states[: blocks * L].reshape(blocks, L * n)
-    # one product per chunk, [x[bL] | u[bL..bL+L-1]] @ [free; toeplitz]^T, written straight
-    # into the result: the operands are joined in a chunk-sized buffer (in the cache), so
-    # no thin (k = n) product and no second pass over the result
-    stacked = np.concatenate([free_T, toeplitz_T], axis=0)  # (n + L m, L n)
-    rows = max(1, min(blocks, _CHUNK_BYTES // (8 * L * (n + m))))
+    # pass 2, the in-block rows chunk by chunk: [x[bL] | u[bL..bL+L-1]] joined in a
+    # chunk-sized buffer (in the cache), one product straight into the states (and one
+    # into the outputs): no thin (k = n) product, no temporary of the result's size
+    inside = states[first : first + blocks * L].reshape(blocks, L * n)
+    width = n + L * m + L * n
+    if observed:
+        p = outputs.shape[1]
+        outside = outputs[first : first + blocks * L].reshape(blocks, L * p)
+        width += L * p
+    rows = _chunk_rows(blocks, width)
     joined = np.empty((rows, n + L * m))
-    for first in range(0, blocks, rows):
-        stop = min(first + rows, blocks)
-        operand = joined[: stop - first]
-        operand[:, :n] = boundary[first:stop]
-        operand[:, n:] = U[first:stop]
-        np.matmul(operand, stacked, out=inside[first:stop])
+    # the rows of the boundaries and of U as single opaque items (bitwise copies), so that
+    # joining them copies one item per row instead of running numpy's strided loop over a
+    # few doubles at a time (a third of the cost of the join)
+    row_bytes = 8 * (n + L * m)
+    x_items = np.ndarray((rows,), _void(8 * n), joined, 0, (row_bytes,))
+    u_items = np.ndarray((rows,), _void(8 * L * m), joined, 8 * n, (row_bytes,))
+    boundary_items = boundary.view(_void(8 * n))[:, 0]  # boundary, U: C-contiguous
+    U_items = U.view(_void(8 * L * m))[:, 0]
+    for row in range(0, blocks, rows):
+        end = min(row + rows, blocks)
+        operand = joined[: end - row]
+        x_items[: end - row] = boundary_items[row:end]
+        u_items[: end - row] = U_items[row:end]
+        for columns, where, operator in ops.pieces[0]:
+            np.matmul(operand[:, :columns], operator, out=inside[row:end, where])
+        if observed:
+            for columns, where, operator in ops.pieces[1]:
+                np.matmul(operand[:, :columns], operator, out=outside[row:end, where])
         if observe is not None:
-            observe(states, first * L, stop * L)
-    if rest:  # the last, partial block: the same products with its inputs padded by zeros
-        padded = np.zeros((1, L * m))
-        padded[0, : rest * m] = u[blocks * L :].reshape(-1)
-        tail = boundary[-1:] @ free_T + padded @ toeplitz_T
-        states[blocks * L : K] = tail.reshape(L, n)[:rest]
-        last = states[K - 1]
-        states[K] = Phi_hi @ last + (Phi_lo @ last + Gamma @ u[K - 1])
+            observe(states, first + row * L, first + end * L)
+    # no overflow in the blocks: every partial sum of a product is at most the largest
+    # operand entry (at most the root of a chunk's sum of squares) times the largest column
+    # sum of |[Phi^j | toeplitz_j]| (and of the output columns), so that bound below the
+    # float range means every state and output written there is finite (NaN or an
+    # overflowing sum of squares fail the comparison: the caller's exact check runs)
+    bounded = True
+    if bound:
+        flat = boundary.reshape(-1)
+        ranges.append(flat @ flat)
+        bounded = all(math.sqrt(value) * ops.reach <= _NO_OVERFLOW for value in ranges)
+    if stop < K:  # row stop is the next segment's first row (segments are whole blocks)
+        return boundary[-1], bounded
+    start = first + blocks * L
+    end_state, tail_bounded = _last_rows(
+        ops, u, boundary[-1:], states, outputs, start, observe, u_end, bound
+    )
+    return end_state, bounded and tail_bounded
+
+
+def _last_rows(ops: _Operators, u, x, states, outputs, start: int, observe, u_end, bound):
+    """Rows ``start..K`` (fewer than ``L`` samples and the last row) from ``x[start] = x``
+    (shape ``(1, n)``): the in-block products cut to those rows and inputs."""
+    K = u.shape[0]
+    n, m = ops.Gamma.shape
+    rest = K - start
+    if rest:
+        tail = (
+            x @ ops.free_T[:, : (rest + 1) * n]
+            + u[start:].reshape(1, rest * m) @ ops.toeplitz_T[: rest * m, : (rest + 1) * n]
+        )
+        states[start:] = tail.reshape(rest + 1, n)
     else:
-        states[K] = boundary[-1]
+        states[K] = x[0]
     if observe is not None:
-        observe(states, blocks * L, K + 1)
-    return states
+        observe(states, start, K + 1)
+    bounded = True
+    if outputs is not None:
+        # y = C x + D u on those rows (the input at K is u_end, the after-end rule)
+        tail_outputs = np.matmul(states[start:], ops.C.T, out=outputs[start:])
+        if ops.feedthrough:
+            tail_outputs[:rest] += u[start:] @ ops.D.T
+            tail_outputs[rest] += u_end @ ops.D.T
+        if bound:
+            bounded = bool(np.isfinite(states[start:]).all() and np.isfinite(tail_outputs).all())
+    return states[K], bounded
+
+
+#: Runs of at most this many samples are checked for overflow exactly, longer ones by the
+#: bound of :func:`_segment` (a few reductions per chunk instead of a pass over the result).
+_EXACT_CHECK_SAMPLES = 2**14
+
+
+@functools.lru_cache(maxsize=64)
+def _void(size: int) -> np.dtype:
+    """An opaque item of ``size`` bytes (a row of doubles copied as one)."""
+    return np.dtype((np.void, size))
+
+
+#: Most block boundaries stepped by a Python loop (more: the nested recursion).
+_SHORT_LOOP = 8
+
+#: Samples per segment of :func:`_propagate` (the temporaries are ~1/L of a segment).
+_SEGMENT_SAMPLES = 2**18
+
+#: A partial sum below this magnitude cannot overflow in a product of a few thousand terms.
+_NO_OVERFLOW = 2.0**1000
 
 
 def propagate_sequential(
