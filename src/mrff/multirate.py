@@ -32,6 +32,8 @@ they are inside, ``delay_alignment="clock"`` does exactly that, for a fixed cont
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import itertools
 import math
 import warnings
@@ -61,17 +63,32 @@ from mrff.numerics.delay import (
     delay_alignment_value,
     without_delay,
 )
+from mrff.numerics.frame_polynomials import (
+    exponential_minus_identity,
+    polynomial_extremes,
+    shift_difference,
+    write_frames,
+)
 from mrff.numerics.recursion import one_blas_thread
-from mrff.numerics.staircase import CONTROLLABILITY_RTOL, Balancing, balance, uncontrollable_modes
+from mrff.numerics.rows import repeat_row
+from mrff.numerics.staircase import (
+    CONTROLLABILITY_RTOL,
+    Balancing,
+    Memo,
+    balance,
+    content_key,
+    norm2,
+    svd,
+    uncontrollable_modes,
+)
 from mrff.plant import (
     PlantLike,
-    as_plant,
+    _plant_and_matrices,
     check_period,
-    plant_matrices,
     same_realization,
     zoh_matrices,
 )
-from mrff.signal import FeedforwardSignal, input_delay_value, sample_index
+from mrff.signal import FeedforwardSignal, input_delay_value
 from mrff.state_trajectory import StateTrajectory, _finite
 
 if TYPE_CHECKING:  # python-control loads only when a plant is built
@@ -119,8 +136,21 @@ _INDEPENDENCE_FACTOR = 100.0
 #: processed in chunks whose operands stay in the L2 cache (about 1 MB in all).
 _CHUNK_BYTES = 1024 * 1024
 
-#: Size of the block :func:`_repeat_row` copies along a steady tail (fits the L2 cache).
-_REPEAT_BYTES = 256 * 1024
+#: Frames times n^2 below which :meth:`MultirateFeedforward.input` does not limit BLAS to
+#: one thread (:func:`mrff.numerics.recursion.one_blas_thread`): its products are then
+#: far below the sizes for which BLAS starts threads, and the limit costs ~30 us a call.
+_UNTHREADED_WORK = 65_536
+
+#: Fewest frames inside one polynomial sub-interval of ``x_d`` that
+#: :meth:`MultirateFeedforward.input` solves as one polynomial (a few solves and root
+#: findings, ~0.5 ms) instead of frame by frame (~0.2 us a frame).
+_POLYNOMIAL_RUN_FRAMES = 2048
+
+#: Largest ``max |B| |u| / max |x_d|`` over a run of frames for which
+#: :meth:`MultirateFeedforward.input` solves the run as one polynomial; above it (index
+#: choices whose sub-interval inputs cancel, which warn from
+#: :data:`INPUT_AMPLIFICATION_THRESHOLD` on) the run is solved frame by frame.
+_POLYNOMIAL_RUN_AMPLIFICATION = 1e3
 
 #: Candidate index tuples admissible_indices evaluates for small plants (whole frame
 #: lengths N, shortest first, are added while they fit; see ``_candidate_budget``).
@@ -180,21 +210,47 @@ class IndexChoices(list):
 
 
 # ---- lifting ----------------------------------------------------------------------------
-def _repeat_row(rows: np.ndarray) -> None:
-    """``rows[1:] = rows[0]`` by contiguous block copies: the row is doubled up to a block
-    of about :data:`_REPEAT_BYTES` (it stays in the cache), then the block is copied along.
-    Broadcasting a short row row by row is ~10x slower than writing the memory."""
-    total = rows.shape[0]
-    filled = 1
-    block = max(1, _REPEAT_BYTES // max(rows[0].nbytes, 1))
-    while filled < min(block, total):
-        more = min(filled, total - filled)
-        rows[filled : filled + more] = rows[:more]
-        filled += more
-    while filled < total:
-        more = min(block, total - filled)
-        rows[filled : filled + more] = rows[:more]
-        filled += more
+#: Attributes :class:`MultirateFeedforward` computes on first use (functools.cached_property);
+#: they are not pickled.
+_CACHED_ATTRIBUTES = frozenset({"_substitution", "_exp_minus_identity"})
+
+
+def _same_matrices(first, second) -> bool:
+    """The same python-control object, or bitwise the same four matrices: the cheap
+    sufficient test for :func:`mrff.plant.same_realization` on normalized plants."""
+    if first is second:
+        return True
+    try:
+        return all(
+            np.array_equal(np.asarray(getattr(first, name)), np.asarray(getattr(second, name)))
+            for name in "ABCD"
+        )
+    except (AttributeError, TypeError, ValueError):
+        return False
+
+
+def _frame_at_or_after(instant: float, t0: float, T_f: float, first: int) -> int:
+    """Smallest ``i >= 0`` with ``t0 + (first + i) T_f >= instant``, on the frame grid as
+    it rounds."""
+    i = max(0, math.ceil((instant - t0) / T_f) - first)
+    while i > 0 and t0 + float(first + i - 1) * T_f >= instant:
+        i -= 1
+    while t0 + float(first + i) * T_f < instant:
+        i += 1
+    return i
+
+
+def _polynomial_runs(breaks: np.ndarray, t0: float, T_f: float, first: int, frames: int):
+    """Runs ``(begin, stop, piece)`` of frames ``1 <= i < frames`` whose instants ``t_i``
+    and ``t_{i+1}`` both lie in the sub-interval ``[x_piece, x_piece+1)`` of ``x_d``, at
+    least :data:`_POLYNOMIAL_RUN_FRAMES` long (frame 0 is the rest start)."""
+    runs = []
+    for piece in range(breaks.size - 1):
+        begin = max(1, _frame_at_or_after(float(breaks[piece]), t0, T_f, first))
+        stop = min(frames, _frame_at_or_after(float(breaks[piece + 1]), t0, T_f, first) - 1)
+        if stop - begin >= _POLYNOMIAL_RUN_FRAMES:
+            runs.append((begin, stop, piece))
+    return runs
 
 
 def _check_indices(indices, n: int, m: int) -> tuple[int, ...]:
@@ -300,7 +356,7 @@ def _krylov(A: np.ndarray, B: np.ndarray, depths=None) -> list[np.ndarray]:
     columns are contiguous): ``O(n k^2)`` per input, ``O(n^3)`` in all.
     """
     n, m = B.shape
-    norm = max(np.linalg.norm(A, 2), 1e-300)
+    norm = max(norm2(A), 1e-300)
     tol = _INDEPENDENCE_FACTOR * n * np.finfo(float).eps
     result = []
     for l in range(m):
@@ -331,13 +387,13 @@ def _independent(krylov: list[np.ndarray], indices: tuple[int, ...]) -> bool:
     if any(sigma > basis.shape[1] for sigma, basis in zip(indices, krylov, strict=True)):
         return False
     selected = np.hstack([krylov[l][:, :sigma] for l, sigma in enumerate(indices) if sigma])
-    singular_values = np.linalg.svd(selected, compute_uv=False)
+    singular_values = svd(selected, compute_uv=False)
     tol = _INDEPENDENCE_FACTOR * selected.shape[0] * np.finfo(float).eps
     return bool(singular_values[-1] > tol * singular_values[0])
 
 
 def _condition(matrix: np.ndarray) -> float:
-    singular_values = np.linalg.svd(matrix, compute_uv=False)
+    singular_values = svd(matrix, compute_uv=False)
     if singular_values[-1] == 0.0:
         return math.inf
     return float(singular_values[0] / singular_values[-1])
@@ -485,10 +541,10 @@ def admissible_indices(plant: PlantLike, *, T_u: float) -> IndexChoices:
     (0, 4) in physical coordinates, and 5.3e6, 2.3e6, 1.2e3, 1.3e5 and 7.5e7 in the
     balanced realization: (2, 2) is first in both.
     """
-    continuous = as_plant(plant)
+    _, (A, B, C, _) = _plant_and_matrices(plant)
     T_u = positive_scalar(T_u, "T_u", unit="s")
-    A, B, C, _ = plant_matrices(continuous)
-    return _admissible(A, B, balance(A, B, C), T_u)
+    plant_key = (content_key(A, B, C), float(T_u))
+    return IndexChoices(_admissible_choices(A, B, C, T_u, plant_key))
 
 
 def _admissible(
@@ -565,6 +621,124 @@ def _check_controllable(balanced: Balancing) -> None:
 
 
 # ---- the design --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class _Design:
+    """The plant-level part of a :class:`MultirateFeedforward` (every array read-only):
+    what :func:`_designed` computes for one plant, ``T_u`` and index choice."""
+
+    indices: tuple[int, ...]
+    samples_per_frame: int
+    A: np.ndarray
+    B: np.ndarray
+    condition_number: float
+    lu: tuple[np.ndarray, np.ndarray]
+    rows: np.ndarray
+    columns: np.ndarray
+    slots: np.ndarray
+
+
+#: The designs of the last few plants (:class:`_Design`), keyed by the exact bytes of
+#: ``A, B, C`` (``C`` decides the balancing the admissibility tests use), ``T_u`` and the
+#: indices given (None: the default choice).
+_DESIGNS = Memo(8)
+
+#: The admissible index choices of the last few plants (:func:`_admissible`), keyed like
+#: :data:`_DESIGNS` without the indices.
+_CHOICES = Memo(8)
+
+
+def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _Design:
+    """The lifted ``A``, ``B`` and the factors of eq. (44) for checked ``indices`` (None:
+    the first admissible choice), from :data:`_DESIGNS` for a plant designed before (the
+    same matrices bit for bit, ``T_u`` and indices).
+
+    Raises
+    ------
+    InadmissibleIndicesError, FrameError, UnsupportedPlantError, ParameterError,
+    NonFiniteError
+        As :class:`MultirateFeedforward` (nothing is stored for a refused plant).
+    """
+    plant_key = (content_key(A_c, B_c, C_c), float(T_u))
+    key = (*plant_key, indices)
+    design = _DESIGNS.get(key)
+    if design is not None:
+        return design
+    n = A_c.shape[0]
+    balanced = balance(A_c, B_c, C_c)
+    lifter = _Lifter(A_c, B_c, T_u)
+    choice = None
+    if indices is None:
+        choice = _admissible_choices(A_c, B_c, C_c, T_u, plant_key, balanced, lifter)[0]
+        indices = choice.indices
+    else:
+        lengths = _hold_lengths(indices)
+        if lengths is None:
+            N = max(indices)
+            raise FrameError(
+                f"indices {indices}: with N = max sigma_l = {N}, a sub-interval "
+                f"T_f / sigma_l is not a whole number of T_u for sigma_l in "
+                f"{[s for s in indices if s and N % s]}; choose indices that divide N"
+            )
+        _check_controllable(balanced)
+        check_period(balanced.A, T_u, "T_u")
+        if not _independent(_krylov(balanced.A, balanced.B, indices), indices):
+            raise InadmissibleIndicesError(
+                f"indices {indices}: the vectors A^k b_l, k < sigma_l, are linearly "
+                "dependent, eq. (40); see mrff.admissible_indices for the valid choices"
+            )
+    lengths = _hold_lengths(indices)
+    N = max(indices)
+    lifted_B = lifter.lifted_B(indices, lengths)  # type: ignore[arg-type]
+    rows, columns = _equilibration(lifted_B)
+    equilibrated = lifted_B * rows[:, None] * columns[None, :]
+    if choice is not None:
+        # an admissible choice: its condition number is that of this very lifted B, and
+        # its equilibrated B passed the invertibility test
+        condition_number = choice.condition_number
+    else:
+        condition_number = _condition(lifted_B)
+    if choice is None and not _invertible(_condition(equilibrated), n):
+        raise InadmissibleIndicesError(
+            f"indices {indices}: the lifted B is numerically singular (condition number "
+            f"{_condition(equilibrated):.3g} after balancing); see mrff.admissible_indices "
+            f"for the valid choices{_time_scale_hint(balanced.A, T_u)}, or design on a "
+            "reduced model (mrff.reduced_design)"
+        )
+    lifted_A = scipy.linalg.expm(A_c * (N * T_u))
+    # slots[s, l]: position in the lifted input u[i] of input l during fast period s of
+    # the frame (eq. 47); n points at an appended zero for unused inputs (sigma_l = 0)
+    offsets = np.concatenate([[0], np.cumsum(indices)[:-1]])
+    s = np.arange(N)[:, None]
+    held = np.asarray(lengths)[None, :]
+    slots = np.where(held > 0, offsets[None, :] + s // np.maximum(held, 1), n)
+    design = _Design(
+        indices=tuple(indices),
+        samples_per_frame=N,
+        A=read_only(lifted_A),
+        B=read_only(lifted_B),
+        condition_number=condition_number,
+        lu=tuple(read_only(part) for part in scipy.linalg.lu_factor(equilibrated)),  # type: ignore[arg-type]
+        rows=read_only(rows),
+        columns=read_only(columns),
+        slots=read_only(slots),
+    )
+    _DESIGNS.put(key, design)
+    return design
+
+
+def _admissible_choices(
+    A, B, C, T_u: float, plant_key, balanced: Balancing | None = None, lifter=None
+) -> tuple[IndexChoice, ...]:
+    """:func:`_admissible` (a tuple: immutable), from :data:`_CHOICES` for a plant seen
+    before (``plant_key``: :func:`_designed`'s key without the indices)."""
+    choices = _CHOICES.get(plant_key)
+    if choices is None:
+        balanced = balance(A, B, C) if balanced is None else balanced
+        choices = tuple(_admissible(A, B, balanced, T_u, lifter))
+        _CHOICES.put(plant_key, choices)
+    return choices
+
+
 @dataclass(frozen=True, init=False)
 class MultirateFeedforward:
     """A multirate feedforward design for perfect tracking control, eqs. (27)-(49).
@@ -673,47 +847,16 @@ class MultirateFeedforward:
         input_delay: float = 0.0,
         delay_alignment: str = "advance",
     ):
-        continuous = as_plant(plant)
+        continuous, (A_c, B_c, C_c, _) = _plant_and_matrices(plant)
         T_u = positive_scalar(T_u, "T_u", unit="s")
         input_delay = input_delay_value(input_delay, "input_delay")
         delay_alignment = delay_alignment_value(delay_alignment)
-        A_c, B_c, C_c, _ = plant_matrices(continuous)
         n, m = B_c.shape
-        balanced = balance(A_c, B_c, C_c)
-        lifter = _Lifter(A_c, B_c, T_u)
-        if indices is None:
-            indices = _admissible(A_c, B_c, balanced, T_u, lifter)[0].indices
-        else:
+        if indices is not None:
             indices = _check_indices(indices, n, m)
-            lengths = _hold_lengths(indices)
-            if lengths is None:
-                N = max(indices)
-                raise FrameError(
-                    f"indices {indices}: with N = max sigma_l = {N}, a sub-interval "
-                    f"T_f / sigma_l is not a whole number of T_u for sigma_l in "
-                    f"{[s for s in indices if s and N % s]}; choose indices that divide N"
-                )
-            _check_controllable(balanced)
-            check_period(balanced.A, T_u, "T_u")
-            if not _independent(_krylov(balanced.A, balanced.B, indices), indices):
-                raise InadmissibleIndicesError(
-                    f"indices {indices}: the vectors A^k b_l, k < sigma_l, are linearly "
-                    "dependent, eq. (40); see mrff.admissible_indices for the valid choices"
-                )
-        lengths = _hold_lengths(indices)
-        N = max(indices)
-        lifted_B = lifter.lifted_B(indices, lengths)  # type: ignore[arg-type]
-        condition_number = _condition(lifted_B)
-        rows, columns = _equilibration(lifted_B)
-        equilibrated = lifted_B * rows[:, None] * columns[None, :]
-        if not _invertible(_condition(equilibrated), n):
-            raise InadmissibleIndicesError(
-                f"indices {indices}: the lifted B is numerically singular (condition number "
-                f"{_condition(equilibrated):.3g} after balancing); see mrff.admissible_indices "
-                f"for the valid choices{_time_scale_hint(balanced.A, T_u)}, or design on a "
-                "reduced model (mrff.reduced_design)"
-            )
-        lifted_A = scipy.linalg.expm(A_c * (N * T_u))
+        design = _designed(A_c, B_c, C_c, T_u, indices)
+        indices, N = design.indices, design.samples_per_frame
+        condition_number = design.condition_number
         if condition_number > ILL_CONDITIONED_THRESHOLD:
             warnings.warn(
                 f"the lifted B for indices {indices} has condition number "
@@ -723,24 +866,20 @@ class MultirateFeedforward:
                 IllConditionedWarning,
                 stacklevel=3,  # the caller of __init__, above the one_blas_thread wrapper
             )
-        # slots[s, l]: position in the lifted input u[i] of input l during fast period s of
-        # the frame (eq. 47); n points at an appended zero for unused inputs (sigma_l = 0)
-        offsets = np.concatenate([[0], np.cumsum(indices)[:-1]])
-        s = np.arange(N)[:, None]
-        held = np.asarray(lengths)[None, :]
-        slots = np.where(held > 0, offsets[None, :] + s // np.maximum(held, 1), n)
         object.__setattr__(self, "plant", continuous)
         object.__setattr__(self, "T_u", T_u)
-        object.__setattr__(self, "indices", tuple(indices))
+        object.__setattr__(self, "indices", indices)
         object.__setattr__(self, "samples_per_frame", N)
-        object.__setattr__(self, "A", read_only(lifted_A))
-        object.__setattr__(self, "B", read_only(lifted_B))
+        # the design's arrays are read-only and shared with every design of this plant
+        # (_DESIGNS): A and B as before, read-only
+        object.__setattr__(self, "A", design.A)
+        object.__setattr__(self, "B", design.B)
         object.__setattr__(self, "condition_number", condition_number)
         # eq. (44) is solved with the equilibrated B: (D^-1 B E) (E^-1 u) = D^-1 r
-        object.__setattr__(self, "_lu", scipy.linalg.lu_factor(equilibrated))
-        object.__setattr__(self, "_row_scale", read_only(rows))
-        object.__setattr__(self, "_column_scale", read_only(columns))
-        object.__setattr__(self, "_slots", read_only(slots))
+        object.__setattr__(self, "_lu", design.lu)
+        object.__setattr__(self, "_row_scale", design.rows)
+        object.__setattr__(self, "_column_scale", design.columns)
+        object.__setattr__(self, "_slots", design.slots)
         object.__setattr__(self, "input_delay", input_delay)
         object.__setattr__(self, "delay_alignment", delay_alignment)
         if delay_alignment == "clock" and input_delay:
@@ -755,7 +894,11 @@ class MultirateFeedforward:
             (list(plant.input_labels), list(plant.output_labels), list(plant.state_labels)),
             plant.name,
         )
-        state = {key: value for key, value in self.__dict__.items() if key != "plant"}
+        state = {
+            key: value
+            for key, value in self.__dict__.items()
+            if key != "plant" and key not in _CACHED_ATTRIBUTES  # recomputed on demand
+        }
         return (_restore_design, (data, state))
 
     # ---- derived quantities ------------------------------------------------------------
@@ -880,7 +1023,11 @@ class MultirateFeedforward:
         t0 = float(state_trajectory.reference.start)
         start = float(state_trajectory.start)
         T_f = self.T_f
-        first = int(sample_index(np.array([start]), t0, T_f)[0])
+        first = math.floor((start - t0) / T_f)  # corrected on the grid as sample_index does
+        if start < t0 + first * T_f:
+            first -= 1
+        elif start >= t0 + (first + 1) * T_f:
+            first += 1
         last = math.ceil(duration / T_f)
         if (last - 1) * T_f >= duration:  # guard the ceil against round-off upward
             last -= 1
@@ -935,7 +1082,9 @@ class MultirateFeedforward:
                 "state_trajectory must be a StateTrajectory (mrff.state_trajectory(plant, "
                 f"reference)), got {type(state_trajectory).__name__}"
             )
-        if not same_realization(state_trajectory.plant, self.plant):
+        if not _same_matrices(state_trajectory.plant, self.plant) and not same_realization(
+            state_trajectory.plant, self.plant
+        ):
             raise RealizationMismatchError(
                 "state_trajectory was built for another realization than this design; build "
                 "both from the same plant object (x_d must be in the design's coordinates)"
@@ -956,7 +1105,9 @@ class MultirateFeedforward:
                 "trajectory's preactuation_tol"
             )
         t0 = float(reference.start)
-        with one_blas_thread():
+        # BLAS threads only matter for big products: a short horizon skips the limit's cost
+        small = (last - first) * self.n_states**2 < _UNTHREADED_WORK
+        with contextlib.nullcontext() if small else one_blas_thread():
             values, largest, trajectory_size = self._frame_inputs(state_trajectory, t0, first, last)
         self._warn_amplification(largest, trajectory_size, stacklevel=3)
         return FeedforwardSignal._on_grid(
@@ -996,18 +1147,7 @@ class MultirateFeedforward:
             def evaluate(instants):
                 return np.asarray(state_trajectory(instants), dtype=float)
 
-        factors, pivots = self._lu
-        # B = D P L U E^-1 (the equilibrated LU, D and E powers of two) is B = P Lf Uf with
-        # Lf = (P^T D P) L and Uf = U E^-1: power-of-two scalings of the factors, so the
-        # substitutions round exactly as with the scaled system (D^-1 B E) (E^-1 u) = D^-1 r
-        order = np.arange(n)
-        for i, j in enumerate(pivots):  # LAPACK's row interchanges as one permutation
-            order[i], order[j] = order[j], order[i]
-        lower = np.tril(factors, -1) + np.eye(n)
-        lower *= (1.0 / self._row_scale[order])[:, None]
-        upper = np.triu(factors) * self._column_scale[None, :] ** -1.0
-        permuted_A = self.A[order]  # P^T A, exact
-        trsm = scipy.linalg.blas.get_blas_funcs("trsm", (factors,))
+        order, lower, upper, permuted_A, trsm = self._substitution
         slots = self._slots.reshape(-1)
         columns = slots.size  # N m held values per frame
         values = np.empty((frames * N, m))
@@ -1034,7 +1174,30 @@ class MultirateFeedforward:
                 steady -= 1  # guard the ceil against round-off, on the frame grid itself
             while steady < frames and t0 + float(first + steady) * T_f < end:
                 steady += 1
-        spans = [(begin, min(begin + chunk, steady)) for begin in range(0, steady, chunk)]
+        # runs of frames inside one polynomial sub-interval of x_d: eq. (44) solved once
+        # for the whole run (mrff.numerics.frame_polynomials), the rest frame by frame
+        runs = []
+        if (
+            steady > _POLYNOMIAL_RUN_FRAMES
+            and isinstance(state_trajectory, StateTrajectory)
+            and state_trajectory._fast is None
+        ):
+            runs = _polynomial_runs(state_trajectory._poly.x, t0, T_f, first, steady)
+        accepted, fused_high, fused_low = [], np.zeros(n), np.zeros(n)
+        if runs:
+            accepted, fused_high, fused_low, size = self._polynomial_runs(
+                state_trajectory._poly, runs, first, t0
+            )
+            trajectory_size = max(trajectory_size, size)
+        spans = []
+        previous = 0
+        for begin, stop, coefficients, origin in accepted:
+            spans += [(row, min(row + chunk, begin)) for row in range(previous, begin, chunk)]
+            previous = stop
+            write_frames(
+                grid[begin:stop], coefficients, (first + begin, first + stop), T_f, t0, origin
+            )
+        spans += [(row, min(row + chunk, steady)) for row in range(previous, steady, chunk)]
         if steady < frames:
             spans.append((steady, steady + 1))  # one frame of the steady tail, copied below
         for begin, stop in spans:
@@ -1076,9 +1239,99 @@ class MultirateFeedforward:
                 np.take(lifted[:, :count], slots, axis=0, out=gathered[:, :count], mode="clip")
                 target[...] = gathered[:, :count].T
         if steady + 1 < frames:
-            _repeat_row(grid[steady:])  # the steady tail: block copies of its first frame
-        largest_high, largest_low = high.max(axis=1), low.min(axis=1)
+            repeat_row(grid[steady:])  # the steady tail: block copies of its first frame
+        largest_high = np.maximum(high.max(axis=1), fused_high)
+        largest_low = np.minimum(low.min(axis=1), fused_low)
         return values, np.maximum(largest_high, -largest_low), float(trajectory_size)
+
+    @functools.cached_property
+    def _substitution(self):
+        """The factors :meth:`_frame_inputs` substitutes with, made once per design.
+
+        ``B = D P L U E^-1`` (the equilibrated LU, ``D`` and ``E`` powers of two) is
+        ``B = P Lf Uf`` with ``Lf = (P^T D P) L`` and ``Uf = U E^-1``: power-of-two scalings
+        of the factors, so the substitutions round exactly as with the scaled system
+        ``(D^-1 B E) (E^-1 u) = D^-1 r``. Returns ``(order, Lf, Uf, P^T A, trsm)``.
+        """
+        n = self.n_states
+        factors, pivots = self._lu
+        order = np.arange(n)
+        for i, j in enumerate(pivots):  # LAPACK's row interchanges as one permutation
+            order[i], order[j] = order[j], order[i]
+        lower = np.tril(factors, -1) + np.eye(n)
+        lower *= (1.0 / self._row_scale[order])[:, None]
+        upper = np.triu(factors) * self._column_scale[None, :] ** -1.0
+        permuted_A = self.A[order]  # P^T A, exact
+        trsm = scipy.linalg.blas.get_blas_funcs("trsm", (factors,))
+        return order, read_only(lower), read_only(upper), read_only(permuted_A), trsm
+
+    @functools.cached_property
+    def _exp_minus_identity(self) -> np.ndarray:
+        """``A - I``, accurate relative to itself (for :meth:`_polynomial_run`)."""
+        return read_only(exponential_minus_identity(np.asarray(self.plant.A, float), self.T_f))
+
+    def _polynomial_runs(self, polynomial, runs, first: int, t0: float):
+        """Eq. (44) for the frames of each run inside one sub-interval of ``x_d`` (a PPoly):
+        the lifted input is a polynomial of the frame instant, its coefficients
+        ``degree + 1`` solves with the equilibrated ``B`` per run, all in one call
+        (:mod:`mrff.numerics.frame_polynomials`).
+
+        Returns
+        -------
+        accepted : list of (begin, stop, coefficients, origin)
+            The runs to write, with the coefficients of their unlifted held values
+            (``(degree + 1, N m)``, eq. 47) in ``tau = t - origin``. A run is left out
+            (solved frame by frame) if its inputs move the state through ``B`` more than
+            :data:`_POLYNOMIAL_RUN_AMPLIFICATION` times ``max |x_d|``: their solve
+            residuals, ``~eps |B| |u|``, are smooth along a run and would add up
+            coherently, where frame by frame they add up like a random walk.
+        high, low : ndarray of shape (n,)
+            Largest and smallest lifted input per entry over the accepted runs.
+        size : float
+            ``max |x_d|`` over them (extremes of the continuous polynomials over the runs'
+            instants, which bound those at the frame instants).
+        """
+        n, T_f = self.n_states, self.T_f
+        pieces = [piece for _, _, piece in runs]
+        local = polynomial.c[::-1][:, pieces, :]  # lowest power first, (degree + 1, runs, n)
+        order = local.shape[0]
+        right = shift_difference(local.reshape(order, -1), T_f).reshape(local.shape)
+        right -= local @ self._exp_minus_identity.T
+        # (D^-1 B E) (E^-1 g) = D^-1 r, as for every frame; all runs' coefficients at once
+        stacked = (right * self._row_scale).reshape(-1, n).T
+        solved = scipy.linalg.lu_solve(self._lu, stacked, check_finite=False)
+        lifted = (solved * self._column_scale[:, None]).T.reshape(order, len(runs), n)
+        if not np.isfinite(lifted).all():
+            raise NonFiniteError(
+                "the feedforward is not finite (it overflows a float): the reference's "
+                "derivatives or the plant's scale exceed the float range; rescale the "
+                "plant's units or use a longer, gentler reference"
+            )
+        origins = polynomial.x[pieces].astype(float)
+        starts = np.array([first + begin for begin, _, _ in runs], dtype=float)
+        stops = np.array([first + stop for _, stop, _ in runs], dtype=float)
+        low = (t0 + starts * T_f) - origins
+        high = (t0 + stops * T_f) - origins  # the last frame's following instant
+        # the inputs' extremes over the states' interval (one frame longer): still a bound
+        both = np.concatenate([lifted, local], axis=2).reshape(order, -1)
+        top, bottom = polynomial_extremes(both, np.repeat(low, 2 * n), np.repeat(high, 2 * n))
+        top, bottom = top.reshape(len(runs), 2 * n), bottom.reshape(len(runs), 2 * n)
+        sizes = np.maximum(top[:, n:].max(axis=1), -bottom[:, n:].min(axis=1))
+        moved = (np.maximum(top[:, :n], -bottom[:, :n]) @ np.abs(self.B).T).max(axis=1)
+        keep = (sizes > 0.0) & (moved <= _POLYNOMIAL_RUN_AMPLIFICATION * sizes)
+        extended = np.zeros((order, len(runs), n + 1))  # entry n: unused inputs (sigma_l = 0)
+        extended[:, :, :n] = lifted
+        slots = self._slots.reshape(-1)
+        accepted = [
+            (begin, stop, np.ascontiguousarray(extended[:, k, slots]), float(origins[k]))
+            for k, (begin, stop, _) in enumerate(runs)
+            if keep[k]
+        ]
+        if not keep.any():
+            return accepted, np.zeros(n), np.zeros(n), 0.0
+        high_inputs = np.maximum(top[keep, :n].max(axis=0), 0.0)
+        low_inputs = np.minimum(bottom[keep, :n].min(axis=0), 0.0)
+        return accepted, high_inputs, low_inputs, float(sizes[keep].max())
 
     def _warn_if_inputs_cancel(self, lifted: np.ndarray, desired: np.ndarray) -> None:
         """Warn when the inputs move the state far more than the trajectory itself does
