@@ -338,3 +338,14 @@ def test_remembered_names_are_checked_every_time():
             check("ab", 2, "x")
         with pytest.raises(MRFFTypeError):
             check([["a"], "b"], 2, "x")
+
+
+def test_clear_memos_forgets_the_simulation_caches():
+    from mrff.numerics.staircase import clear_memos
+
+    rng = np.random.default_rng(9)
+    A, B, C, D = _plant(rng, 3, 1, 2, False)
+    simulate((A, B, C, D), FeedforwardSignal.from_array(rng.standard_normal((50, 1)), T_u=T_U))
+    assert len(recursion._CACHE) and len(simulate_module._ZOH_CACHE)
+    clear_memos()
+    assert not len(recursion._CACHE) and not len(simulate_module._ZOH_CACHE)

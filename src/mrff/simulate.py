@@ -25,9 +25,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import html
-import threading
 import warnings
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from numbers import Integral
@@ -49,6 +47,7 @@ from mrff.errors import (
 )
 from mrff.numerics.delay import ClockAlignedSignal, plant_side, split_delay
 from mrff.numerics.recursion import one_blas_thread, propagate_observed
+from mrff.numerics.staircase import Memo
 from mrff.plant import (
     PlantLike,
     _labels,
@@ -321,8 +320,9 @@ def simulate(
     the block recursion agrees with the plain loop to a few ``eps`` without drift, also on
     undamped plants over 10^7 samples (:mod:`mrff.numerics.recursion`).
     """
-    # the checked matrices and names, without building a python-control object (~0.1 ms)
-    A, B, C, D, input_names, output_names, state_names, _ = _normalized(plant)
+    # the checked matrices (the plant's own where they are float arrays: only read here)
+    # and names, without building a python-control object (~0.1 ms)
+    A, B, C, D, input_names, output_names, state_names, _ = _normalized(plant, copy=False)
     n, m = B.shape
     p = C.shape[0]
     if not isinstance(signal, FeedforwardSignal):
@@ -428,20 +428,17 @@ _UNTHREADED_WORK = 65_536
 
 #: ``(Phi, Gamma)`` of recent ``(A, B, T_u)``, keyed by their bytes: repeated simulations
 #: of one plant skip the matrix exponential.
-_ZOH_CACHE: OrderedDict = OrderedDict()
 _ZOH_CACHE_ENTRIES = 16
 _ZOH_CACHE_SIZE = 4096  # entries of A and B
-_ZOH_CACHE_LOCK = threading.Lock()
+_ZOH_CACHE = Memo(_ZOH_CACHE_ENTRIES)  # forgotten by mrff.numerics.staircase.clear_memos
 
 
 def _zoh(A: np.ndarray, B: np.ndarray, T_u: float) -> tuple[np.ndarray, np.ndarray]:
     """``zoh_matrices(A, B, T_u)`` (read-only, cached), refused when not finite."""
     key = (A.shape, B.shape, float(T_u), A.tobytes(), B.tobytes())
-    with _ZOH_CACHE_LOCK:
-        found = _ZOH_CACHE.get(key)
-        if found is not None:
-            _ZOH_CACHE.move_to_end(key)
-            return found
+    found = _ZOH_CACHE.get(key)
+    if found is not None:
+        return found
     with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
         Phi, Gamma = zoh_matrices(A, B, T_u)
     if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
@@ -452,10 +449,7 @@ def _zoh(A: np.ndarray, B: np.ndarray, T_u: float) -> tuple[np.ndarray, np.ndarr
         )
     found = (read_only(np.ascontiguousarray(Phi)), read_only(np.ascontiguousarray(Gamma)))
     if A.size + B.size <= _ZOH_CACHE_SIZE:  # small plants, where expm is the main cost
-        with _ZOH_CACHE_LOCK:
-            _ZOH_CACHE[key] = found
-            while len(_ZOH_CACHE) > _ZOH_CACHE_ENTRIES:
-                _ZOH_CACHE.popitem(last=False)
+        _ZOH_CACHE.put(key, found)
     return found
 
 

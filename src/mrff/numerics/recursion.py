@@ -44,10 +44,11 @@ import contextlib
 import functools
 import math
 import threading
-from collections import OrderedDict
 from typing import ClassVar
 
 import numpy as np
+
+from mrff.numerics.staircase import Memo
 
 __all__ = ["one_blas_thread", "propagate", "propagate_observed", "propagate_sequential"]
 
@@ -345,11 +346,10 @@ def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
 #: dropped first). Only those of small plants are kept (at most _CACHE_STATES states and
 #: _CACHE_ENTRY_BYTES, each with its nested ones, ~1 MB at most): a bigger plant's
 #: simulation costs far more than building them, once per call.
-_CACHE: OrderedDict = OrderedDict()
 _CACHE_ENTRIES = 8
 _CACHE_ENTRY_BYTES = 256 * 2**10
 _CACHE_STATES = 16
-_CACHE_LOCK = threading.Lock()
+_CACHE = Memo(_CACHE_ENTRIES)  # forgotten by mrff.numerics.staircase.clear_memos
 
 
 def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
@@ -362,17 +362,12 @@ def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
         Gamma.tobytes(),
         None if C is None else (C.shape, C.tobytes(), D.tobytes()),
     )
-    with _CACHE_LOCK:
-        found = _CACHE.get(key)
-        if found is not None:
-            _CACHE.move_to_end(key)
-            return found
+    found = _CACHE.get(key)
+    if found is not None:
+        return found
     built = _build(Phi, np.zeros_like(Phi), Gamma, L, C, D)
     if built.nbytes <= _CACHE_ENTRY_BYTES and Phi.shape[0] <= _CACHE_STATES:
-        with _CACHE_LOCK:
-            _CACHE[key] = built
-            while len(_CACHE) > _CACHE_ENTRIES:
-                _CACHE.popitem(last=False)
+        _CACHE.put(key, built)
     return built
 
 
