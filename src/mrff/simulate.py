@@ -439,7 +439,9 @@ def _zoh(A: np.ndarray, B: np.ndarray, T_u: float) -> tuple[np.ndarray, np.ndarr
     found = _ZOH_CACHE.get(key)
     if found is not None:
         return found
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is refused below
+    # expm's LAPACK calls start BLAS threads even at this size: one thread (a short run
+    # skips the limit around the rest of simulate, not here)
+    with one_blas_thread(), np.errstate(over="ignore", invalid="ignore"):  # refused below
         Phi, Gamma = zoh_matrices(A, B, T_u)
     if not (np.all(np.isfinite(Phi)) and np.all(np.isfinite(Gamma))):
         raise NonFiniteError(
@@ -732,7 +734,8 @@ def _zoh_batch(A: np.ndarray, B: np.ndarray, offsets: np.ndarray):
     augmented = np.zeros((offsets.size, n + m, n + m))
     augmented[:, :n, :n] = A[None] * offsets[:, None, None]
     augmented[:, :n, n:] = B[None] * offsets[:, None, None]
-    exponential = scipy.linalg.expm(augmented)  # batched over the first axis
+    with one_blas_thread():  # expm's LAPACK calls start BLAS threads even at this size
+        exponential = scipy.linalg.expm(augmented)  # batched over the first axis
     return exponential[:, :n, :n], exponential[:, :n, n:]
 
 

@@ -365,7 +365,8 @@ def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
     found = _CACHE.get(key)
     if found is not None:
         return found
-    built = _build(Phi, np.zeros_like(Phi), Gamma, L, C, D)
+    with one_blas_thread():  # a short run's caller may not limit BLAS threads
+        built = _build(Phi, np.zeros_like(Phi), Gamma, L, C, D)
     if built.nbytes <= _CACHE_ENTRY_BYTES and Phi.shape[0] <= _CACHE_STATES:
         _CACHE.put(key, built)
     return built
