@@ -317,7 +317,8 @@ class _Operators:
 
     def _pieces(self, operator: np.ndarray, width: int) -> list[tuple[int, slice, np.ndarray]]:
         """``(operand columns, result columns, operator)`` of the products of one block."""
-        H, n, m = self.half, *self.Gamma.shape
+        H = self.half
+        n, m = self.Gamma.shape
         if not H:
             return [(operator.shape[0], slice(None), operator)]
         first = np.ascontiguousarray(operator[: n + H * m, : H * width])
@@ -510,6 +511,7 @@ def _propagate(ops: _Operators, u: np.ndarray, x0: np.ndarray, observe=None, out
     if output is None:
         return states
     if not bound:
+        assert outputs is not None  # output is not None here
         finite = bool(np.isfinite(states).all() and np.isfinite(outputs).all())
     return states, outputs, finite
 
