@@ -635,6 +635,7 @@ class _Design:
     rows: np.ndarray
     columns: np.ndarray
     slots: np.ndarray
+    substitution: tuple  # _substitution_factors
 
 
 #: The designs of the last few plants (:class:`_Design`), keyed by the exact bytes of
@@ -645,6 +646,26 @@ _DESIGNS = Memo(8)
 #: The admissible index choices of the last few plants (:func:`_admissible`), keyed like
 #: :data:`_DESIGNS` without the indices.
 _CHOICES = Memo(8)
+
+
+def _substitution_factors(lu, row_scale, column_scale, lifted_A):
+    """``(order, Lf, Uf, P^T A)``: the factors eq. (44) is substituted with, frame by frame.
+
+    ``B = D P L U E^-1`` (the equilibrated LU, ``D`` and ``E`` powers of two) is
+    ``B = P Lf Uf`` with ``Lf = (P^T D P) L`` and ``Uf = U E^-1``: power-of-two scalings
+    of the factors, so the substitutions round exactly as with the scaled system
+    ``(D^-1 B E) (E^-1 u) = D^-1 r``.
+    """
+    factors, pivots = lu
+    n = factors.shape[0]
+    order = np.arange(n)
+    for i, j in enumerate(pivots):  # LAPACK's row interchanges as one permutation
+        order[i], order[j] = order[j], order[i]
+    lower = np.tril(factors, -1) + np.eye(n)
+    lower *= (1.0 / row_scale[order])[:, None]
+    upper = np.triu(factors) * column_scale[None, :] ** -1.0
+    permuted_A = lifted_A[order]  # P^T A, exact
+    return read_only(order), read_only(lower), read_only(upper), read_only(permuted_A)
 
 
 def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _Design:
@@ -711,16 +732,19 @@ def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _De
     s = np.arange(N)[:, None]
     held = np.asarray(lengths)[None, :]
     slots = np.where(held > 0, offsets[None, :] + s // np.maximum(held, 1), n)
+    lu = tuple(read_only(part) for part in scipy.linalg.lu_factor(equilibrated))
+    lifted_A = read_only(lifted_A)
     design = _Design(
         indices=tuple(indices),
         samples_per_frame=N,
-        A=read_only(lifted_A),
+        A=lifted_A,
         B=read_only(lifted_B),
         condition_number=condition_number,
-        lu=tuple(read_only(part) for part in scipy.linalg.lu_factor(equilibrated)),  # type: ignore[arg-type]
+        lu=lu,  # type: ignore[arg-type]
         rows=read_only(rows),
         columns=read_only(columns),
         slots=read_only(slots),
+        substitution=_substitution_factors(lu, rows, columns, lifted_A),
     )
     _DESIGNS.put(key, design)
     return design
@@ -880,6 +904,7 @@ class MultirateFeedforward:
         object.__setattr__(self, "_row_scale", design.rows)
         object.__setattr__(self, "_column_scale", design.columns)
         object.__setattr__(self, "_slots", design.slots)
+        object.__setattr__(self, "_substitution", design.substitution)  # not a field
         object.__setattr__(self, "input_delay", input_delay)
         object.__setattr__(self, "delay_alignment", delay_alignment)
         if delay_alignment == "clock" and input_delay:
@@ -1147,7 +1172,8 @@ class MultirateFeedforward:
             def evaluate(instants):
                 return np.asarray(state_trajectory(instants), dtype=float)
 
-        order, lower, upper, permuted_A, trsm = self._substitution
+        order, lower, upper, permuted_A = self._substitution
+        trsm = scipy.linalg.blas.dtrsm  # the factors are float64
         slots = self._slots.reshape(-1)
         columns = slots.size  # N m held values per frame
         values = np.empty((frames * N, m))
@@ -1161,7 +1187,7 @@ class MultirateFeedforward:
         # stays zero: the slot of the inputs that are not used (sigma_l = 0)
         lifted = np.zeros((n + 1, chunk))
         gathered = np.empty((columns, chunk)) if columns > 16 else None
-        high, low = np.zeros((n, chunk)), np.zeros((n, chunk))  # running max / min
+        high, low = np.zeros(n), np.zeros(n)  # running max / min per lifted input
         trajectory_size = 0.0
         # frames from `steady` on have x_d[i] = x_d[i+1] = the final steady state exactly
         # (mrff's trajectory after the reference's end, when no stable zero dynamics decay
@@ -1228,8 +1254,8 @@ class MultirateFeedforward:
             view = trsm(1.0, upper, view, side=1, lower=0, trans_a=1, overwrite_b=1)
             if not np.shares_memory(view, work):  # a last, shorter chunk is not contiguous
                 work[...] = view.T
-            np.maximum(high[:, :count], work, out=high[:, :count])
-            np.minimum(low[:, :count], work, out=low[:, :count])
+            np.maximum(high, work.max(axis=1), out=high)
+            np.minimum(low, work.min(axis=1), out=low)
             # unlift (eq. 47): the held values of frame i are u[i][slots]
             target = grid[begin:stop]
             if gathered is None:
@@ -1240,30 +1266,15 @@ class MultirateFeedforward:
                 target[...] = gathered[:, :count].T
         if steady + 1 < frames:
             repeat_row(grid[steady:])  # the steady tail: block copies of its first frame
-        largest_high = np.maximum(high.max(axis=1), fused_high)
-        largest_low = np.minimum(low.min(axis=1), fused_low)
+        largest_high = np.maximum(high, fused_high)
+        largest_low = np.minimum(low, fused_low)
         return values, np.maximum(largest_high, -largest_low), float(trajectory_size)
 
     @functools.cached_property
     def _substitution(self):
-        """The factors :meth:`_frame_inputs` substitutes with, made once per design.
-
-        ``B = D P L U E^-1`` (the equilibrated LU, ``D`` and ``E`` powers of two) is
-        ``B = P Lf Uf`` with ``Lf = (P^T D P) L`` and ``Uf = U E^-1``: power-of-two scalings
-        of the factors, so the substitutions round exactly as with the scaled system
-        ``(D^-1 B E) (E^-1 u) = D^-1 r``. Returns ``(order, Lf, Uf, P^T A, trsm)``.
-        """
-        n = self.n_states
-        factors, pivots = self._lu
-        order = np.arange(n)
-        for i, j in enumerate(pivots):  # LAPACK's row interchanges as one permutation
-            order[i], order[j] = order[j], order[i]
-        lower = np.tril(factors, -1) + np.eye(n)
-        lower *= (1.0 / self._row_scale[order])[:, None]
-        upper = np.triu(factors) * self._column_scale[None, :] ** -1.0
-        permuted_A = self.A[order]  # P^T A, exact
-        trsm = scipy.linalg.blas.get_blas_funcs("trsm", (factors,))
-        return order, read_only(lower), read_only(upper), read_only(permuted_A), trsm
+        """The factors :meth:`_frame_inputs` substitutes with (:func:`_substitution_factors`),
+        made once per design (with it, in :func:`_designed`, for a design built here)."""
+        return _substitution_factors(self._lu, self._row_scale, self._column_scale, self.A)
 
     @functools.cached_property
     def _exp_minus_identity(self) -> np.ndarray:

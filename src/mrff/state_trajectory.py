@@ -517,6 +517,7 @@ def _reference_grid(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=256)
 def _derivative_scale(degree: int, order: int) -> np.ndarray:
     """``(i + order)! / i!``, ``i = 0..degree - order``: the Taylor coefficients of
     ``y^(order)`` from those of ``y`` (read-only)."""
@@ -534,7 +535,9 @@ def _polynomial_part(fast: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     result = np.zeros((inputs.shape[0], degree + 1, fast.shape[1]))
     for order in range(min(fast.shape[0], degree + 1)):
         # y^(order) has Taylor coefficients c_{i + order} (i + order)! / i!
-        shifted = inputs[:, order:] * _derivative_scale(degree, order)[None, :, None]
+        shifted = inputs[:, order:]
+        if order:
+            shifted = shifted * _derivative_scale(degree, order)[None, :, None]
         result[:, : degree + 1 - order] += shifted @ fast[order].T
     return result
 
@@ -936,7 +939,7 @@ class StateTrajectory:
         """``x_d`` on ``[t_0, t_K)`` from its Taylor coefficients ``(S, order, n)``."""
         # the grid is increasing and the shapes fit by construction: no PPoly checks
         self._poly = scipy.interpolate.PPoly.construct_fast(
-            np.ascontiguousarray(np.moveaxis(coefficients, 1, 0)[::-1]),
+            np.ascontiguousarray(coefficients.transpose(1, 0, 2)[::-1]),
             np.ascontiguousarray(grid, dtype=float),
             extrapolate=False,
         )
