@@ -409,7 +409,8 @@ def zoh_matrices(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np
         augmented[:n, n:] = B * T
     if not np.all(np.isfinite(augmented)):
         raise NonFiniteError(_overflow_message(T))
-    exponential = scipy.linalg.expm(augmented)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is the caller's to word
+        exponential = scipy.linalg.expm(augmented)
     return exponential[:n, :n], exponential[:n, n:]
 
 
