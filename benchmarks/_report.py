@@ -73,12 +73,12 @@ def render(sections, config, arguments, command: str, total: float) -> str:
             else "library default"
         ),
         "",
-        "Why one BLAS thread: on this 2-core machine with other load, OpenBLAS's default "
-        "(2 threads) made tall-skinny products such as `(2x10^6, 4) @ (4, 4)` 10-20x slower "
-        "(1.4 s instead of 66 ms, measured), and a 100-state design 7.8 s instead of 0.46 s. "
-        "The threads wait for a busy core. The `mrff` CLI and the test suite limit BLAS to one "
-        "thread (threadpoolctl); library users on shared machines should do the same "
-        "(threadpoolctl or OPENBLAS_NUM_THREADS=1).",
+        "Why one BLAS thread: the products of mrff's hot paths are tall and skinny "
+        "(`(10^6, 4) @ (4, 4)`) or small, so a second BLAS thread gains nothing and, on a "
+        "loaded machine, waits for a busy core. mrff limits BLAS to one thread inside its "
+        "hot calls itself (`mrff.numerics.recursion.one_blas_thread`, threadpoolctl), "
+        "whatever the user's setting; Hot paths compares a user script with the BLAS "
+        "library's default threads against one thread.",
         "",
     ]
     targets = [target for section in sections for target in section.targets]
