@@ -418,7 +418,7 @@ def _chain(section: Section, config: Config) -> float:
     import control
 
     plant, reference, T_u = stage_case()
-    runs = config.pick(30, 3)
+    runs = config.pick(30, 3)  # cold: ~10 ms each; warm: ~1 ms each, so more of them
 
     def fresh(k: int):
         # the same stage, B changed in its last bits: a plant no memo has seen
@@ -461,15 +461,16 @@ def _chain(section: Section, config: Config) -> float:
                 parts[key] = min(parts.get(key, float("inf")), value)
         return best, parts
 
-    warm, warm_parts = timed([plant] * runs, cold=False)
+    warm, warm_parts = timed([plant] * config.pick(300, 3), cold=False)
     cold, cold_parts = timed([fresh(k) for k in range(1, runs + 1)], cold=True)
 
     def steps(parts):
         return ", ".join(f"{key} {seconds(value)}" for key, value in parts.items())
 
     section.text(
-        f"The paper's 20 ms move, whole chain, best of {runs} runs: warm (the same plant each "
-        f"call) {seconds(warm)} ({steps(warm_parts)}); cold (a new plant and a fresh copy of "
+        f"The paper's 20 ms move, whole chain, best of {config.pick(300, 3)} runs warm and "
+        f"{runs} cold: warm (the same plant each call) {seconds(warm)} ({steps(warm_parts)}); "
+        f"cold (a new plant and a fresh copy of "
         f"the move each call, so every analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
     )
     return warm, cold

@@ -250,3 +250,12 @@ def test_fill_rows_writes_the_row_everywhere(count, width):
     np.testing.assert_array_equal(rows, np.broadcast_to(value, rows.shape))
     fill_rows(rows, 0.0)
     assert not rows.any()
+
+
+def test_design_warnings_point_at_the_callers_line(stage_plant):
+    """The ill-conditioning warning of a design (computed or recalled) names the line that
+    built it, not mrff's internals."""
+    for _ in range(2):  # computed, then recalled from the memo
+        with pytest.warns(IllConditionedWarning) as caught:
+            mrff.MultirateFeedforward(stage_plant, T_u=200e-6, indices=(0, 4))
+        assert caught[0].filename == __file__

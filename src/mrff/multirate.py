@@ -136,6 +136,11 @@ _INDEPENDENCE_FACTOR = 100.0
 #: processed in chunks whose operands stay in the L2 cache (about 1 MB in all).
 _CHUNK_BYTES = 1024 * 1024
 
+#: Frames of a chunk up to which :meth:`MultirateFeedforward._frame_inputs` forms the
+#: right-hand sides and gathers the held values by one call each (small temporaries);
+#: longer chunks go column by column, in place.
+_SHORT_CHUNK = 512
+
 #: Frames times n^2 below which :meth:`MultirateFeedforward.input` does not limit BLAS to
 #: one thread (:func:`mrff.numerics.recursion.one_blas_thread`): its products are then
 #: far below the sizes for which BLAS starts threads, and the limit costs ~30 us a call.
@@ -221,10 +226,11 @@ def _same_matrices(first, second) -> bool:
     if first is second:
         return True
     try:
-        return all(
-            np.array_equal(np.asarray(getattr(first, name)), np.asarray(getattr(second, name)))
-            for name in "ABCD"
-        )
+        for name in "ABCD":
+            a, b = np.asarray(getattr(first, name)), np.asarray(getattr(second, name))
+            if a.shape != b.shape or a.dtype != b.dtype or a.tobytes() != b.tobytes():
+                return False  # bitwise different (same_realization decides then)
+        return True
     except (AttributeError, TypeError, ValueError):
         return False
 
@@ -684,6 +690,14 @@ def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _De
     design = _DESIGNS.get(key)
     if design is not None:
         return design
+    with one_blas_thread():  # a design recalled above needs no BLAS at all
+        design = _computed_design(A_c, B_c, C_c, T_u, indices, plant_key)
+    _DESIGNS.put(key, design)
+    return design
+
+
+def _computed_design(A_c, B_c, C_c, T_u: float, indices, plant_key) -> _Design:
+    """:func:`_designed` for a plant, ``T_u`` and indices not designed before."""
     n = A_c.shape[0]
     balanced = balance(A_c, B_c, C_c)
     lifter = _Lifter(A_c, B_c, T_u)
@@ -746,7 +760,6 @@ def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _De
         slots=read_only(slots),
         substitution=_substitution_factors(lu, rows, columns, lifted_A),
     )
-    _DESIGNS.put(key, design)
     return design
 
 
@@ -861,7 +874,6 @@ class MultirateFeedforward:
     input_delay: float = 0.0
     delay_alignment: str = "advance"  # also the value of pickles made before it existed
 
-    @one_blas_thread()
     def __init__(
         self,
         plant: PlantLike,
@@ -888,7 +900,7 @@ class MultirateFeedforward:
                 f"{math.log10(condition_number):.0f} of 16 digits of the feedforward are "
                 "lost; use a balanced realization or another index choice",
                 IllConditionedWarning,
-                stacklevel=3,  # the caller of __init__, above the one_blas_thread wrapper
+                stacklevel=2,  # the caller of __init__
             )
         object.__setattr__(self, "plant", continuous)
         object.__setattr__(self, "T_u", T_u)
@@ -908,7 +920,8 @@ class MultirateFeedforward:
         object.__setattr__(self, "input_delay", input_delay)
         object.__setattr__(self, "delay_alignment", delay_alignment)
         if delay_alignment == "clock" and input_delay:
-            check_clock_alignment(self, input_delay, stacklevel=2)
+            with one_blas_thread():
+                check_clock_alignment(self, input_delay, stacklevel=2)
 
     # ---- pickling: python-control's StateSpace holds a lambda, so the plant travels as
     # its matrices and names; the arrays come back read-only
@@ -1246,8 +1259,11 @@ class MultirateFeedforward:
             work = lifted[:n, :count]
             np.matmul(permuted_A, desired[:-1].T, out=work)
             following = desired[1:]
-            for k in range(n):
-                np.subtract(following[:, order[k]], work[k], out=work[k])
+            if count <= _SHORT_CHUNK:  # one call (a small temporary) instead of n
+                np.subtract(following[:, order].T, work, out=work)
+            else:
+                for k in range(n):
+                    np.subtract(following[:, order[k]], work[k], out=work[k])
             if begin == 0:
                 work[:, 0] = desired[1, order]  # rest start: x = 0 at the first frame
             view = trsm(1.0, lower, work.T, side=1, lower=1, trans_a=1, overwrite_b=1)
@@ -1258,7 +1274,9 @@ class MultirateFeedforward:
             np.minimum(low, work.min(axis=1), out=low)
             # unlift (eq. 47): the held values of frame i are u[i][slots]
             target = grid[begin:stop]
-            if gathered is None:
+            if count <= _SHORT_CHUNK:
+                target[...] = lifted[slots, :count].T
+            elif gathered is None:
                 for k in range(columns):
                     target[:, k] = lifted[slots[k], :count]
             else:

@@ -638,8 +638,13 @@ class Reference:
 
     def starts_at_rest(self, *, rtol: float = 1e-12) -> bool:
         """True when the reference is zero before its start (the plant can be at rest)."""
-        scale = max(np.abs(self.final_value).max(), np.abs(self.initial_value).max(), 1e-300)
-        return bool(np.all(np.abs(self.initial_value) <= rtol * scale))
+        key = ("at rest", float(rtol))
+        answer = self._differences.get(key)  # kept with its derived values
+        if answer is None:
+            initial = np.abs(self.initial_value)
+            scale = max(np.abs(self.final_value).max(), initial.max(), 1e-300)
+            answer = self._differences[key] = bool(np.all(initial <= rtol * scale))
+        return answer
 
     def __repr__(self) -> str:
         return (
