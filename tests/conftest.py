@@ -6,6 +6,7 @@ import os
 
 import numpy as np
 import pytest
+import scipy.linalg
 from hypothesis import settings
 from threadpoolctl import threadpool_limits
 
@@ -53,3 +54,12 @@ def assert_same_roots(actual, expected, *, rtol: float) -> None:
         index = int(np.argmin(distances))
         assert distances[index] <= rtol * max(1.0, abs(root)), f"no root near {root}: {actual}"
         actual.pop(index)
+
+
+def zoh_by_expm(A, B, T):
+    """``Phi, Gamma`` from the augmented matrix exponential (independent of mrff.plant)."""
+    n, m = B.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n], augmented[:n, n:] = A, B
+    exponential = scipy.linalg.expm(augmented * T)
+    return exponential[:n, :n], exponential[:n, n:]

@@ -22,7 +22,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 import mrff.multirate as multirate
 import mrff.numerics.recursion as recursion
-from conftest import random_stable_matrix
+from conftest import random_stable_matrix, zoh_by_expm
 from mrff.errors import IllConditionedWarning
 from mrff.multirate import MultirateFeedforward, _krylov
 from mrff.numerics.recursion import one_blas_thread, propagate, propagate_sequential
@@ -158,21 +158,12 @@ def _plant(rng, n, m, p, feedthrough):
     return A, B, C, D
 
 
-def _zoh_by_expm(A, B, T):
-    """``Phi, Gamma`` from the augmented matrix exponential (independent of mrff.plant)."""
-    n, m = B.shape
-    augmented = np.zeros((n + m, n + m))
-    augmented[:n, :n], augmented[:n, n:] = A, B
-    exponential = scipy.linalg.expm(augmented * T)
-    return exponential[:n, :n], exponential[:n, n:]
-
-
 @pytest.mark.usefixtures("small_chunks")
 @pytest.mark.parametrize("K", [1, 15, 16, 17, 47, 48, 49, 200, 1001])
 def test_chunked_propagate_matches_the_plain_loop_and_observes_every_row_once(K):
     rng = np.random.default_rng(K)
     A, B, _, _ = _plant(rng, 4, 2, 2, False)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     u = rng.standard_normal((K, 2))
     x0 = rng.standard_normal(4)
     seen = []
@@ -196,7 +187,7 @@ def test_simulate_outputs_per_chunk_match_an_independent_loop(K, feedthrough, af
     values = rng.standard_normal((K, 2))
     signal = FeedforwardSignal.from_array(values, T_u=T_U, after_end=after_end)
     result = simulate(control.ss(A, B, C, D), signal)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     states = propagate_sequential(Phi, Gamma, values, np.zeros(4))
     last = values[-1:] if after_end == "hold" else np.zeros((1, 2))  # the input at t_K
     held = np.vstack([values, last])

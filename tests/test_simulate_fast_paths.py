@@ -26,6 +26,7 @@ import scipy.linalg
 import scipy.signal
 
 import mrff.numerics.recursion as recursion
+from conftest import zoh_by_expm
 from mrff.errors import SimulationOverflowWarning
 from mrff.numerics.recursion import propagate, propagate_observed, propagate_sequential
 from mrff.signal import FeedforwardSignal
@@ -58,15 +59,6 @@ def _plant(rng, n, m, p, feedthrough):
     return A, B, C, D
 
 
-def _zoh_by_expm(A, B, T):
-    """``Phi, Gamma`` from the augmented matrix exponential (independent of mrff.plant)."""
-    n, m = B.shape
-    augmented = np.zeros((n + m, n + m))
-    augmented[:n, :n], augmented[:n, n:] = A, B
-    exponential = scipy.linalg.expm(augmented * T)
-    return exponential[:n, :n], exponential[:n, n:]
-
-
 def _bounds(states, held, C, D, factor=64):
     """Per-column rounding bounds of the states and the outputs."""
     state_bound = factor * EPS * np.abs(states).max(axis=0)
@@ -89,7 +81,7 @@ def _bounds(states, held, C, D, factor=64):
 def test_observed_states_and_outputs_match_the_plain_loop(K, feedthrough, block):
     rng = np.random.default_rng(K + 7 * feedthrough)
     A, B, C, D = _plant(rng, 4, 2, 3, feedthrough)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     u = rng.standard_normal((K, 2))
     x0 = rng.standard_normal(4)
     u_end = rng.standard_normal(2)
@@ -107,7 +99,7 @@ def test_observed_states_and_outputs_match_the_plain_loop(K, feedthrough, block)
 def test_observed_without_samples_is_the_initial_state():
     rng = np.random.default_rng(3)
     A, B, C, D = _plant(rng, 3, 2, 2, True)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     x0, u_end = rng.standard_normal(3), rng.standard_normal(2)
     states, outputs, finite = propagate_observed(Phi, Gamma, C, D, np.zeros((0, 2)), x0, u_end)
     np.testing.assert_array_equal(states, x0[None, :])
@@ -120,7 +112,7 @@ def test_observed_without_samples_is_the_initial_state():
 def test_segments_observe_every_row_once_in_order(K):
     rng = np.random.default_rng(K)
     A, B, _, _ = _plant(rng, 4, 2, 2, False)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     u = rng.standard_normal((K, 2))
     x0 = rng.standard_normal(4)
     seen = []
@@ -138,7 +130,7 @@ def test_deep_nesting_stays_within_a_few_eps_per_level(monkeypatch):
     monkeypatch.setattr(recursion, "_NESTED_BLOCK", 2)
     rng = np.random.default_rng(21)
     A, B, C, D = _plant(rng, 3, 1, 2, True)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     K = 3000
     u = rng.standard_normal((K, 1))
     x0 = rng.standard_normal(3)
@@ -181,11 +173,11 @@ def test_intersample_points_across_segments_match_expm():
     u = rng.standard_normal((K, 2))
     x0 = rng.standard_normal(3)
     result = simulate((A, B, C, D), FeedforwardSignal.from_array(u, T_u=T_U), x0=x0, intersample=q)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     states = propagate_sequential(Phi, Gamma, u, x0)
     expected = []
     for j in range(1, q + 1):
-        Phi_j, Gamma_j = _zoh_by_expm(A, B, j * T_U / (q + 1))
+        Phi_j, Gamma_j = zoh_by_expm(A, B, j * T_U / (q + 1))
         expected.append(states[:-1] @ Phi_j.T + u @ Gamma_j.T)
     expected = np.stack(expected, axis=1).reshape(K * q, 3)
     scale = np.abs(states).max(axis=0) + np.abs(u).max()
@@ -249,7 +241,7 @@ def test_an_overflow_at_one_row_inside_a_block_warns_at_its_instant():
 def test_cached_operators_give_bitwise_the_same_states():
     rng = np.random.default_rng(4)
     A, B, _, _ = _plant(rng, 4, 2, 2, False)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     u = rng.standard_normal((5000, 2))
     recursion._CACHE.clear()
     built = propagate(Phi, Gamma, u, np.zeros(4))
@@ -260,7 +252,7 @@ def test_cached_operators_give_bitwise_the_same_states():
 def test_changing_the_matrices_in_place_is_not_hidden_by_the_caches():
     rng = np.random.default_rng(5)
     A, B, C, D = _plant(rng, 3, 1, 2, False)
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     u = rng.standard_normal((700, 1))
     propagate(Phi, Gamma, u, np.ones(3))
     Phi *= 0.5  # the caller's array changes in place: the cache is keyed by its bytes
@@ -281,7 +273,7 @@ def test_changing_the_matrices_in_place_is_not_hidden_by_the_caches():
     plant = (A, B, C, D)
     simulate(plant, signal)
     A *= 2.0  # the same tuple, other numbers: a new ZOH
-    Phi2, Gamma2 = _zoh_by_expm(A, B, T_U)
+    Phi2, Gamma2 = zoh_by_expm(A, B, T_U)
     expected = propagate_sequential(Phi2, Gamma2, u, np.zeros(3))
     scale = np.abs(expected).max(axis=0)
     assert np.all(np.abs(simulate(plant, signal).states - expected).max(axis=0) <= 64 * EPS * scale)
@@ -300,7 +292,7 @@ def test_no_drift_across_many_segments(monkeypatch):
     omega = 2 * np.pi * 50.0
     A = np.array([[0.0, 1.0], [-(omega**2), 0.0]])
     B = np.array([[0.0], [1.0]])
-    Phi, Gamma = _zoh_by_expm(A, B, T_U)
+    Phi, Gamma = zoh_by_expm(A, B, T_U)
     K = 30_000
     rng = np.random.default_rng(11)
     u = rng.standard_normal((K, 1))
