@@ -88,6 +88,20 @@ def _result_arrays(result):
     return (result.times, result.states, result.outputs)
 
 
+def _size_row(
+    size: int, elapsed: float, limit: float, peak: float, runs: int, *, per_limit: bool = False
+) -> list[str]:
+    """A table row for one size: the time, the write limit, their ratio, the time per item
+    (and the limit's, with ``per_limit``), the memory peak (blank when not measured) and
+    the runs."""
+    row = [count(size), seconds(elapsed), seconds(limit), f"{elapsed / limit:.1f}x"]
+    row.append(f"{elapsed / size * 1e9:.0f} ns")
+    if per_limit:
+        row.append(f"{limit / size * 1e9:.1f} ns")
+    row += ["" if np.isnan(peak) else f"{peak:.2f}x", str(runs)]
+    return row
+
+
 def _timed(function, config: Config, budget: float = 3.0):
     first, result = best_of(function, 1)
     repeats = int(max(1, min(config.repeats, budget // max(first, 1e-9))))
@@ -120,19 +134,8 @@ def _input_rows(section: Section, config: Config):
             key = (case, frames)
             per_frame[key] = elapsed / frames
             ratios[key], peaks[key] = elapsed / limit, peak
-            rows.append(
-                [
-                    "20 ms move, steady tail" if case == "move" else "one move over all frames",
-                    count(frames),
-                    seconds(elapsed),
-                    seconds(limit),
-                    f"{elapsed / limit:.1f}x",
-                    f"{elapsed / frames * 1e9:.0f} ns",
-                    f"{limit / frames * 1e9:.1f} ns",
-                    "" if np.isnan(peak) else f"{peak:.2f}x",
-                    str(runs),
-                ]
-            )
+            name = "20 ms move, steady tail" if case == "move" else "one move over all frames"
+            rows.append([name, *_size_row(frames, elapsed, limit, peak, runs, per_limit=True)])
             del signal
     section.text(
         "Two cases: the paper's 20 ms move, then the steady state (the frames after the move "
@@ -198,17 +201,7 @@ def _simulate_rows(section: Section, config: Config):
         peak = _peak_ratio(call, _result_arrays) if K <= 2 * 10**6 else float("nan")
         per_sample[K] = elapsed / K
         ratios[K], peaks[K] = elapsed / limit, peak
-        rows.append(
-            [
-                count(K),
-                seconds(elapsed),
-                seconds(limit),
-                f"{elapsed / limit:.1f}x",
-                f"{elapsed / K * 1e9:.0f} ns",
-                "" if np.isnan(peak) else f"{peak:.2f}x",
-                str(runs),
-            ]
-        )
+        rows.append(_size_row(K, elapsed, limit, peak, runs))
         del signal
     section.text(
         "`mrff.simulate(stage, signal)`, seeded random input, each result dropped before the "

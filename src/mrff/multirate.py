@@ -32,7 +32,6 @@ they are inside, ``delay_alignment="clock"`` does exactly that, for a fixed cont
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import itertools
 import math
@@ -69,7 +68,7 @@ from mrff.numerics.frame_polynomials import (
     shift_difference,
     write_frames,
 )
-from mrff.numerics.recursion import one_blas_thread
+from mrff.numerics.recursion import blas_limit, one_blas_thread
 from mrff.numerics.rows import repeat_row
 from mrff.numerics.staircase import (
     CONTROLLABILITY_RTOL,
@@ -141,10 +140,6 @@ _CHUNK_BYTES = 1024 * 1024
 #: longer chunks go column by column, in place.
 _SHORT_CHUNK = 512
 
-#: Frames times n^2 below which :meth:`MultirateFeedforward.input` does not limit BLAS to
-#: one thread (:func:`mrff.numerics.recursion.one_blas_thread`): its products are then
-#: far below the sizes for which BLAS starts threads, and the limit costs ~30 us a call.
-_UNTHREADED_WORK = 65_536
 
 #: Fewest frames inside one polynomial sub-interval of ``x_d`` that
 #: :meth:`MultirateFeedforward.input` solves as one polynomial (a few solves and root
@@ -1144,8 +1139,7 @@ class MultirateFeedforward:
             )
         t0 = float(reference.start)
         # BLAS threads only matter for big products: a short horizon skips the limit's cost
-        small = (last - first) * self.n_states**2 < _UNTHREADED_WORK
-        with contextlib.nullcontext() if small else one_blas_thread():
+        with blas_limit((last - first) * self.n_states**2):
             values, largest, trajectory_size = self._frame_inputs(state_trajectory, t0, first, last)
         self._warn_amplification(largest, trajectory_size, stacklevel=3)
         return FeedforwardSignal._on_grid(
@@ -1224,7 +1218,7 @@ class MultirateFeedforward:
             runs = _polynomial_runs(state_trajectory._poly.x, t0, T_f, first, steady)
         accepted, fused_high, fused_low = [], np.zeros(n), np.zeros(n)
         if runs:
-            accepted, fused_high, fused_low, size = self._polynomial_runs(
+            accepted, fused_high, fused_low, size = self._solve_runs(
                 state_trajectory._poly, runs, first, t0
             )
             trajectory_size = max(trajectory_size, size)
@@ -1299,7 +1293,7 @@ class MultirateFeedforward:
         """``A - I``, accurate relative to itself (for :meth:`_polynomial_run`)."""
         return read_only(exponential_minus_identity(np.asarray(self.plant.A, float), self.T_f))
 
-    def _polynomial_runs(self, polynomial, runs, first: int, t0: float):
+    def _solve_runs(self, polynomial, runs, first: int, t0: float):
         """Eq. (44) for the frames of each run inside one sub-interval of ``x_d`` (a PPoly):
         the lifted input is a polynomial of the frame instant, its coefficients
         ``degree + 1`` solves with the equilibrated ``B`` per run, all in one call

@@ -22,7 +22,6 @@ the clock grid on which its frame instants lie.
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import html
 import warnings
@@ -46,7 +45,7 @@ from mrff.errors import (
     SimulationOverflowWarning,
 )
 from mrff.numerics.delay import ClockAlignedSignal, plant_side, split_delay
-from mrff.numerics.recursion import one_blas_thread, propagate_observed
+from mrff.numerics.recursion import blas_limit, one_blas_thread, propagate_observed
 from mrff.numerics.staircase import Memo
 from mrff.plant import (
     PlantLike,
@@ -377,8 +376,7 @@ def simulate(
     # BLAS threads only matter for big products: a short run skips the limit's cost (its
     # products are far below the sizes at which BLAS starts threads)
     points = K + 1 + K * intersample + (0 if t_eval is None else t_eval.size)
-    small = points * (n + m) ** 2 < _UNTHREADED_WORK
-    with contextlib.nullcontext() if small else one_blas_thread():
+    with blas_limit(points * (n + m) ** 2):
         Phi, Gamma = _zoh(A, B, T_u)
         with np.errstate(over="ignore", invalid="ignore"):  # reported below, as one warning
             # states and outputs from the same chunk-sized operands (no pass over the
@@ -419,11 +417,6 @@ def _checked_names(labels, count: int, prefix: str) -> tuple[str, ...]:
 @functools.lru_cache(maxsize=128)
 def _names_checked(labels: tuple | None, count: int, prefix: str) -> tuple[str, ...]:
     return tuple(_labels(None if labels is None else list(labels), count, prefix))
-
-
-#: Instants times (n + m)^2 below which :func:`simulate` does not limit BLAS to one thread
-#: (:func:`mrff.numerics.recursion.one_blas_thread`, ~20-30 us a call).
-_UNTHREADED_WORK = 65_536
 
 
 #: ``(Phi, Gamma)`` of recent ``(A, B, T_u)``, keyed by their bytes: repeated simulations

@@ -50,7 +50,13 @@ import numpy as np
 
 from mrff.numerics.staircase import Memo
 
-__all__ = ["one_blas_thread", "propagate", "propagate_observed", "propagate_sequential"]
+__all__ = [
+    "blas_limit",
+    "one_blas_thread",
+    "propagate",
+    "propagate_observed",
+    "propagate_sequential",
+]
 
 #: Bits of each factor that the slices of :func:`_slices` capture in total: what is left,
 #: and the slice products below it, are ``<= 2^-72`` of the largest entries (``1e-6 eps``).
@@ -117,6 +123,18 @@ class _OneBlasThread(contextlib.ContextDecorator):
                     library.set_num_threads(threads)
                 cls._saved = []
         return False
+
+
+#: Work (items times the square of the matrices' size) below which :func:`blas_limit`
+#: does not limit BLAS threads: the products are then far below the sizes for which BLAS
+#: starts threads, and the limit costs ~20-30 us a call.
+UNTHREADED_WORK = 65_536
+
+
+def blas_limit(work: float):
+    """:func:`one_blas_thread` for a call of this much work, or a no-op context below
+    :data:`UNTHREADED_WORK`."""
+    return contextlib.nullcontext() if work < UNTHREADED_WORK else one_blas_thread()
 
 
 def one_blas_thread() -> _OneBlasThread:
