@@ -21,7 +21,7 @@ import pytest
 import mrff
 from mrff.errors import IllConditionedWarning, InadmissibleIndicesError, UnsupportedPlantError
 from mrff.numerics import staircase
-from mrff.plant import as_plant
+from mrff.plant import as_plant, plant_matrices
 
 trajectory_module = importlib.import_module("mrff.state_trajectory")
 multirate_module = importlib.import_module("mrff.multirate")
@@ -334,3 +334,84 @@ def test_direct_svd_agrees_with_numpy():
             k = s.size
             np.testing.assert_allclose((U[:, :k] * s) @ Vt[:k], matrix, atol=scale)
         assert staircase.norm2(matrix) == pytest.approx(np.linalg.norm(matrix, 2), rel=1e-13)
+
+
+# ---- the checked python-control plants (mrff.plant._CHECKED_PLANTS) ----------------------
+def _signal_for(plant):
+    rng = np.random.default_rng(4)
+    values = rng.standard_normal((40, plant.ninputs))
+    return mrff.FeedforwardSignal.from_array(values, T_u=T_U, input_names=plant.input_labels)
+
+
+def test_a_plant_changed_in_place_is_checked_anew():
+    """A plant passed again is recalled only while it holds the same bits: a changed
+    entry, a NaN, new names or a discrete timebase set in place are seen at the next call."""
+    from mrff.errors import ContinuousTimeError, DimensionError, NonFiniteError
+
+    plant = _stage()
+    first = as_plant(plant)
+    assert as_plant(plant).A.tobytes() == first.A.tobytes()
+    plant.A[1, 0] = np.nextafter(plant.A[1, 0], 0.0)  # one bit
+    changed = as_plant(plant)
+    assert changed.A[1, 0] == plant.A[1, 0] != first.A[1, 0]
+    np.testing.assert_array_equal(plant_matrices(plant)[0], plant.A)
+    plant.set_states(["s1", "s2", "s3", "s4"])
+    assert as_plant(plant).state_labels == ["s1", "s2", "s3", "s4"]
+    assert mrff.simulate(plant, _signal_for(plant)).state_names == ("s1", "s2", "s3", "s4")
+    plant.set_inputs(["f", "f"])  # python-control keeps one name for two inputs
+    for _ in range(2):
+        with pytest.raises(DimensionError, match="inputs"):
+            as_plant(plant)
+    plant.set_inputs(["f1", "f2"])
+    as_plant(plant)
+    plant.B[0, 0] = np.nan
+    for call in (as_plant, plant_matrices, lambda p: mrff.simulate(p, _signal_for(p))):
+        with pytest.raises(NonFiniteError):
+            call(plant)
+    plant.B[0, 0] = 0.0
+    as_plant(plant)
+    plant.dt = 1e-3
+    for _ in range(2):
+        with pytest.raises(ContinuousTimeError):
+            as_plant(plant)
+
+
+def test_recalled_plants_give_arrays_of_their_own():
+    """The matrices handed out for a recalled plant are fresh, writable copies: writing to
+    one changes neither the record nor the next call's result, nor the user's plant."""
+    plant = _stage()
+    original = plant.A.copy()
+    first = as_plant(plant)
+    first.A[:] = 7.0
+    matrices = plant_matrices(plant)
+    matrices[0][:] = 3.0
+    second = as_plant(plant)
+    np.testing.assert_array_equal(second.A, original)
+    np.testing.assert_array_equal(plant.A, original)
+    assert second.A.flags.writeable and not np.shares_memory(second.A, plant.A)
+
+
+def test_the_checked_plants_are_bounded_weak_and_cleared():
+    """At most _CHECKED_PLANTS_KEPT plants are remembered, a plant's record goes with the
+    plant (a new object at the same address is not taken for it), an equal but distinct
+    plant is checked on its own, and clear_memos forgets them all."""
+    import gc
+
+    from mrff import plant as plant_module
+
+    memo = plant_module._CHECKED_PLANTS
+    plants = [_stage() for _ in range(plant_module._CHECKED_PLANTS_KEPT + 5)]
+    for plant in plants:
+        as_plant(plant)
+    assert len(memo) == plant_module._CHECKED_PLANTS_KEPT
+    last = plants[-1]
+    assert memo.get(last) is not None
+    assert memo.get(_stage()) is None  # same content, another object
+    del plants, plant
+    gc.collect()
+    assert memo.get(last) is not None
+    staircase.clear_memos()
+    assert len(memo) == 0 and memo.get(last) is None
+    # names or a name given explicitly are checked each call and not remembered
+    renamed = as_plant(last, name="renamed")
+    assert renamed.name == "renamed" and memo.get(last) is None

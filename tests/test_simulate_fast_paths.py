@@ -314,24 +314,6 @@ def test_no_drift_across_many_segments(monkeypatch):
     assert error(outputs) <= 3.0 * plain + 64 * EPS
 
 
-def test_remembered_names_are_checked_every_time():
-    """The names of a plant are checked once and remembered; bad names are refused at
-    every call (a refusal is not remembered)."""
-    from mrff.errors import MRFFTypeError, ParameterError
-
-    check = simulate_module._checked_names
-    assert check(["a", "b"], 2, "x") == ("a", "b")
-    assert check(("a", "b"), 2, "x") == ("a", "b")
-    assert check(None, 3, "u") == ("u[0]", "u[1]", "u[2]")
-    for _ in range(2):
-        with pytest.raises(ParameterError, match="repeated"):
-            check(["a", "a"], 2, "x")
-        with pytest.raises(MRFFTypeError, match="string"):
-            check("ab", 2, "x")
-        with pytest.raises(MRFFTypeError):
-            check([["a"], "b"], 2, "x")
-
-
 def test_clear_memos_forgets_the_simulation_caches():
     from mrff.numerics.staircase import clear_memos
 

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import re
 import sys
+import threading
+import weakref
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import scipy.linalg
@@ -26,6 +28,7 @@ from mrff.errors import (
     ParameterError,
     UnsupportedPlantError,
 )
+from mrff.numerics.staircase import register_memo
 
 if TYPE_CHECKING:  # python-control and scipy.signal load only when a plant is built
     import control
@@ -102,6 +105,20 @@ def _labels(labels, count: int, prefix: str) -> list[str]:
     return labels
 
 
+def _check_timebase(plant, control_module) -> None:
+    """Refuse a python-control plant that is not continuous-time (``dt=0``)."""
+    if plant.dt is None:
+        raise ContinuousTimeError(
+            "plant has dt=None, which python-control treats as an unspecified timebase "
+            "(continuous or discrete); mrff needs a continuous-time model: create it "
+            "with dt=0 (control.ss(A, B, C, D, 0))"
+        )
+    if control_module.isdtime(plant, strict=True):
+        raise ContinuousTimeError(
+            f"plant is discrete-time (dt={plant.dt}); mrff needs the continuous-time model"
+        )
+
+
 def _normalized(plant, *, inputs=None, outputs=None, states=None, name=None, copy=True):
     """The checked ``(A, B, C, D)`` and the labels of :func:`as_plant`, without building
     a python-control object (slow: ~0.2 ms). The matrices are fresh float arrays (the
@@ -118,16 +135,14 @@ def _normalized(plant, *, inputs=None, outputs=None, states=None, name=None, cop
     control_module = sys.modules.get("control")
     scipy_signal = sys.modules.get("scipy.signal")
     if control_module is not None and isinstance(plant, control_module.StateSpace):
-        if plant.dt is None:
-            raise ContinuousTimeError(
-                "plant has dt=None, which python-control treats as an unspecified timebase "
-                "(continuous or discrete); mrff needs a continuous-time model: create it "
-                "with dt=0 (control.ss(A, B, C, D, 0))"
-            )
-        if control_module.isdtime(plant, strict=True):
-            raise ContinuousTimeError(
-                f"plant is discrete-time (dt={plant.dt}); mrff needs the continuous-time model"
-            )
+        _check_timebase(plant, control_module)
+        if inputs is None and outputs is None and states is None and name is None:
+            known = _CHECKED_PLANTS.get(plant)
+            if known is not None:  # the checks passed for exactly these matrices
+                A, B, C, D = known.matrices
+                if copy:
+                    A, B, C, D = A.copy(), B.copy(), C.copy(), D.copy()
+                return A, B, C, D, *(list(labels) for labels in known.labels), known.name
         matrices = (plant.A, plant.B, plant.C, plant.D)
         inputs = inputs if inputs is not None else plant.input_labels
         outputs = outputs if outputs is not None else plant.output_labels
@@ -199,32 +214,142 @@ def as_plant(
     return _plant_and_matrices(plant, inputs=inputs, outputs=outputs, states=states, name=name)[0]
 
 
+@dataclass(frozen=True)
+class _CheckedPlant:
+    """What :func:`_checked_plant` found for a plant: its checked matrices (read-only
+    float copies), its checked ``(inputs, outputs, states)`` names and its name, with what
+    they were checked from (the dtype, shape and bytes of the plant's own matrices and
+    its names), to tell whether the plant has changed since."""
+
+    matrices: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+    labels: tuple[tuple[str, ...], tuple[str, ...], tuple[str, ...]]
+    name: str | None
+    sources: tuple[tuple[np.dtype, tuple[int, ...], bytes], ...]
+
+    def describes(self, plant) -> bool:
+        """True when ``plant`` still holds exactly what was checked (bit for bit)."""
+        try:
+            sources = tuple(
+                (matrix.dtype, matrix.shape, matrix.tobytes())
+                for matrix in (plant.A, plant.B, plant.C, plant.D)
+            )
+        except AttributeError:  # a matrix replaced by something that is not an array
+            return False
+        return (
+            sources == self.sources
+            and plant.name == self.name
+            and (tuple(plant.input_labels), tuple(plant.output_labels), tuple(plant.state_labels))
+            == self.labels
+        )
+
+
+class _CheckedPlants:
+    """The python-control plants checked lately (the last :data:`_CHECKED_PLANTS_KEPT`),
+    each with its :class:`_CheckedPlant`. A chain such as ``state_trajectory`` ->
+    ``MultirateFeedforward`` -> ``simulate`` passes one plant object three times: the
+    second and third calls compare it bit for bit with what the first checked instead of
+    checking its matrices and names again. A plant whose matrices or names were changed in
+    place is checked anew. Plants are held weakly (by identity, a weak reference telling a
+    dead plant from a new one at its address). Forgotten by
+    :func:`mrff.numerics.staircase.clear_memos`."""
+
+    def __init__(self, size: int) -> None:
+        self._size = size
+        self._entries: dict[int, tuple[weakref.ref, _CheckedPlant]] = {}
+        self._lock = threading.Lock()
+        register_memo(self)
+
+    def get(self, plant) -> _CheckedPlant | None:
+        """The record of ``plant`` if it still describes it, else None."""
+        entry = self._entries.get(id(plant))  # one dict lookup: atomic, no lock needed
+        if entry is None or entry[0]() is not plant:
+            return None
+        return entry[1] if entry[1].describes(plant) else None
+
+    def put(self, plant, checked: _CheckedPlant) -> None:
+        try:
+            reference = weakref.ref(plant)
+        except TypeError:  # not weakly referable: not remembered
+            return
+        with self._lock:
+            self._entries.pop(id(plant), None)
+            while len(self._entries) >= self._size:
+                self._entries.pop(next(iter(self._entries)))
+            self._entries[id(plant)] = (reference, checked)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._entries.clear()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+
+#: How many plants :data:`_CHECKED_PLANTS` remembers (their matrices are copied there).
+_CHECKED_PLANTS_KEPT = 16
+
+_CHECKED_PLANTS = _CheckedPlants(_CHECKED_PLANTS_KEPT)
+
+
+def _checked_plant(plant: Any, **labels) -> _CheckedPlant:
+    """The checks of :func:`as_plant` without building its result: the checked matrices
+    (read-only: copy before writing) and names. A python-control plant seen before and
+    unchanged (no names given here) is not checked again (:class:`_CheckedPlants`)."""
+    control_module = sys.modules.get("control")
+    remembered = (
+        control_module is not None
+        and type(plant) is control_module.StateSpace
+        and not any(value is not None for value in labels.values())
+    )
+    if remembered:
+        known = _CHECKED_PLANTS.get(plant)
+        if known is not None:
+            _check_timebase(plant, control_module)  # not part of the record: re-checked
+            return known
+    A, B, C, D, inputs, outputs, states, name = _normalized(plant, copy=False, **labels)
+    n, m = B.shape
+    p = C.shape[0]
+    checked = _CheckedPlant(
+        matrices=(read_only(A), read_only(B), read_only(C), read_only(D)),
+        labels=(
+            tuple(_labels(inputs, m, "u")),
+            tuple(_labels(outputs, p, "y")),
+            tuple(_labels(states, n, "x")),
+        ),
+        name=name,
+        sources=tuple(
+            (matrix.dtype, matrix.shape, matrix.tobytes())
+            for matrix in (plant.A, plant.B, plant.C, plant.D)
+        )
+        if remembered
+        else (),
+    )
+    if remembered and checked.describes(plant):
+        _CHECKED_PLANTS.put(plant, checked)
+    return checked
+
+
 def _plant_and_matrices(plant: PlantLike, **labels):
     """:func:`as_plant` and :func:`plant_matrices` of its result at once (the matrices
     checked once): ``(normalized, (A, B, C, D))``, the matrices copies of their own."""
-    A, B, C, D, inputs, outputs, states, name = _normalized(plant, **labels)
-    n, m = B.shape
-    p = C.shape[0]
-    input_labels = _labels(inputs, m, "u")
-    output_labels = _labels(outputs, p, "y")
-    state_labels = _labels(states, n, "x")
+    checked = _checked_plant(plant, **labels)
+    A, B, C, D = checked.matrices
+    input_labels, output_labels, state_labels = (list(names) for names in checked.labels)
     import control
 
     matrices = (A.copy(), B.copy(), C.copy(), D.copy())
+    owned = (A.copy(), B.copy(), C.copy(), D.copy())
     if _copyable(plant, control):
         normalized = _statespace_copy(
-            plant, (A, B, C, D), (input_labels, output_labels, state_labels), name
+            plant, owned, (input_labels, output_labels, state_labels), checked.name
         )
     else:
         normalized = control.ss(
-            A,
-            B,
-            C,
-            D,
+            *owned,
             inputs=input_labels,
             outputs=output_labels,
             states=state_labels,
-            name=name,
+            name=checked.name,
         )
     return normalized, matrices
 

@@ -22,7 +22,6 @@ the clock grid on which its frame instants lie.
 
 from __future__ import annotations
 
-import functools
 import html
 import warnings
 from collections.abc import Sequence
@@ -49,8 +48,7 @@ from mrff.numerics.recursion import blas_limit, one_blas_thread, propagate_obser
 from mrff.numerics.staircase import Memo
 from mrff.plant import (
     PlantLike,
-    _labels,
-    _normalized,
+    _checked_plant,
     as_plant,
     plant_matrices,
     zoh_matrices,
@@ -321,7 +319,8 @@ def simulate(
     """
     # the checked matrices (the plant's own where they are float arrays: only read here)
     # and names, without building a python-control object (~0.1 ms)
-    A, B, C, D, input_names, output_names, state_names, _ = _normalized(plant, copy=False)
+    checked = _checked_plant(plant)
+    A, B, C, D = checked.matrices
     n, m = B.shape
     p = C.shape[0]
     if not isinstance(signal, FeedforwardSignal):
@@ -341,11 +340,8 @@ def simulate(
         return simulate(
             continuous, shifted, x0=x0, t_eval=t_eval, intersample=intersample, input_delay=0.0
         )
-    names = (
-        _checked_names(state_names, n, "x"),
-        _checked_names(input_names, m, "u"),
-        _checked_names(output_names, p, "y"),
-    )
+    input_names, output_names, state_names = checked.labels
+    names = (state_names, input_names, output_names)
     if signal.n_inputs != m:
         raise DimensionError(
             f"signal has {signal.n_inputs} inputs but the plant has {m} ({list(names[1])})"
@@ -397,26 +393,6 @@ def simulate(
         _warn_if_not_finite(times, states, outputs, extra_times, extra_states, extra_outputs)
 
     return _result(names, signal, times, states, outputs, extra_times, extra_states, extra_outputs)
-
-
-def _checked_names(labels, count: int, prefix: str) -> tuple[str, ...]:
-    """:func:`mrff.plant._labels` as a tuple, remembered for names already checked (a
-    python-control plant passes the same names at every call)."""
-    if labels is None:
-        return _names_checked(None, count, prefix)
-    if isinstance(labels, (str, bytes)):  # refused by _labels, in its words
-        return tuple(_labels(labels, count, prefix))
-    try:
-        key = tuple(labels)
-        hash(key)
-    except TypeError:  # not a sequence of hashable names: _labels words the error
-        return tuple(_labels(labels, count, prefix))
-    return _names_checked(key, count, prefix)
-
-
-@functools.lru_cache(maxsize=128)
-def _names_checked(labels: tuple | None, count: int, prefix: str) -> tuple[str, ...]:
-    return tuple(_labels(None if labels is None else list(labels), count, prefix))
 
 
 #: ``(Phi, Gamma)`` of recent ``(A, B, T_u)``, keyed by their bytes: repeated simulations

@@ -289,6 +289,11 @@ def content_key(*arrays: np.ndarray) -> tuple:
 _MEMOS: list = []
 
 
+def register_memo(memo) -> None:
+    """Have :func:`clear_memos` forget ``memo`` too (anything with a ``clear()``)."""
+    _MEMOS.append(memo)
+
+
 def clear_memos() -> None:
     """Forget every plant-level analysis kept (every :class:`Memo` and the balancing
     exponents), e.g. to time the analyses themselves: the next call computes them anew.
@@ -311,7 +316,7 @@ class Memo:
         self._size = size
         self._entries: dict = {}
         self._lock = threading.Lock()
-        _MEMOS.append(self)
+        register_memo(self)
 
     def get(self, key):
         """The value stored under ``key`` (now the most recently used), or None."""
