@@ -346,6 +346,88 @@ print(json.dumps(out))
 """
 
 
+_SCALING_SCRIPT = """
+import json, time, numpy as np, mrff
+from benchmarks._common import stage_case
+def best(f, r):
+    b = float('inf')
+    for _ in range(r):
+        t = time.perf_counter(); f(); b = min(b, time.perf_counter() - t)
+    return b
+plant, reference, T_u = stage_case()
+ff = mrff.MultirateFeedforward(plant, T_u=T_u)
+xd = mrff.state_trajectory(plant, reference)
+out = {{}}
+for frames in {sizes}:
+    long = mrff.state_trajectory(plant, mrff.point_to_point(
+        [1e-4, 1e-4], frames * ff.T_f, names=["x_m", "theta_y"]))
+    signal = mrff.FeedforwardSignal.from_array(np.random.default_rng(7).standard_normal(
+        (2 * frames, 2)), T_u=T_u, samples_per_frame=2)
+    fill = lambda k=frames: (np.empty((2 * k, 2)).fill(0.0), np.empty(2 * k + 1).fill(0.0))
+    out[frames] = {{
+        "move": best(lambda: ff.input(xd, duration=frames * ff.T_f), {repeats}) / frames,
+        "long move": best(lambda: ff.input(long, duration=frames * ff.T_f), {repeats}) / frames,
+        "simulate": best(lambda: mrff.simulate(plant, signal), {repeats}) / (2 * frames),
+        "fill": best(fill, {repeats}) / frames,
+    }}
+    del long, signal
+print(json.dumps(out))
+"""
+
+#: glibc settings under which freed memory stays in the process and is handed out again
+#: (no array is ever a fresh mmap): the per-frame cost without the kernel's first touch
+#: of new pages, which glibc's defaults charge to every returned array above 32 MiB
+_REUSED_HEAP = {"MALLOC_MMAP_THRESHOLD_": str(2**32), "MALLOC_TRIM_THRESHOLD_": str(2**36)}
+
+
+def _scaling(section: Section, config: Config) -> dict[str, float] | None:
+    """Per-frame time at 10^7 frames over 10^6 (simulate: per sample, 2x10^7 over 2x10^6)
+    in a fresh process whose allocator reuses freed memory (:data:`_REUSED_HEAP`);
+    returns the growth per path, or None when subprocesses are off."""
+    if config.environment is None:
+        return None
+    small, large = config.pick((10**6, 10**7), (10**3, 10**4))
+    code = _SCALING_SCRIPT.format(sizes=[small, large], repeats=config.pick(5, 1))
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    environment = dict(config.environment)
+    environment.update(_REUSED_HEAP)
+    environment["PYTHONPATH"] = os.pathsep.join(
+        [root, *filter(None, [environment.get("PYTHONPATH")])]
+    )
+    result = last_json_line(code, environment, timeout=900, cwd=root)
+    if result is None:
+        return None
+    per_small, per_large = result[str(small)], result[str(large)]
+    growth = {key: per_large[key] / per_small[key] for key in per_small}
+    rows = [
+        [
+            what,
+            f"{per_small[key] * 1e9:.1f} ns",
+            f"{per_large[key] * 1e9:.1f} ns",
+            f"{growth[key]:.2f}x",
+        ]
+        for key, what in (
+            ("move", "ff.input, 20 ms move and steady tail"),
+            ("long move", "ff.input, one move over all frames"),
+            ("simulate", "simulate (per sample, N = 2 per frame)"),
+            ("fill", "write limit (filling the returned arrays)"),
+        )
+    ]
+    section.text(
+        f"Per-frame time at {count(small)} and {count(large)} frames in a fresh process whose "
+        "allocator hands freed memory out again (`MALLOC_MMAP_THRESHOLD_=2^32 "
+        "MALLOC_TRIM_THRESHOLD_=2^36`, glibc): with glibc's defaults every array above 32 MiB "
+        "is a fresh mapping whose pages the kernel zeroes on first touch, which doubles the "
+        "cost of merely filling the 10^7-frame result; here that cost is gone and what "
+        "remains is the library's own growth, best of "
+        f"{config.pick(5, 1)}:"
+    )
+    section.table(
+        ["path", f"per frame at {count(small)}", f"per frame at {count(large)}", "growth"], rows
+    )
+    return growth
+
+
 def _threads(section: Section, config: Config) -> float | None:
     """Default BLAS threads over one thread, per call of a user script (fresh processes)."""
     if config.environment is None:
@@ -478,6 +560,7 @@ def run(config: Config) -> Section:
     design_seconds = _design(section, config)
     chain_seconds, cold_chain_seconds = _chain(section, config)
     threads = _threads(section, config)
+    reused = _scaling(section, config)
     if config.quick:
         return section
     # per-frame growth from 10^6 to 10^7 over that of the write limit itself: returned
@@ -546,6 +629,19 @@ def run(config: Config) -> Section:
             chain_seconds <= CHAIN_SECONDS,
         ),
     ]
+    if reused is not None:
+        library = [reused[key] for key in ("move", "long move", "simulate")]
+        section.targets.insert(
+            5,
+            Target(
+                "per-frame time at 10^7 over 10^6, freed memory reused by the allocator (no "
+                "fresh pages: ff.input; long move; simulate per sample); in brackets the "
+                "write limit's own",
+                ", ".join(f"{value:.2f}x" for value in library) + f" ({reused['fill']:.2f}x)",
+                f"<= {SCALING_RATIO:g}x",
+                max(library) <= SCALING_RATIO,
+            ),
+        )
     if threads is not None:
         section.targets.append(
             Target(
