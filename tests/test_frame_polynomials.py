@@ -233,8 +233,14 @@ def test_x_d_that_overflows_inside_the_move_is_still_refused(stage_plant, huge):
     trajectory = mrff.state_trajectory(stage_plant, move)
     instants = np.linspace(move.start, move.end, 5000, endpoint=False)
     assert np.isfinite(trajectory(instants)).all()
+    # the coefficients are read-only (shared with every x_d of this plant and move): a
+    # private copy to break
+    polynomial = trajectory._poly
+    assert not polynomial.c.flags.writeable
+    coefficients = polynomial.c.copy()
     for power, value in huge.items():  # an infinite coefficient, or finite ones whose
-        trajectory._poly.c[power, 2, 1] = value  # sum overflows, in one sub-interval
+        coefficients[power, 2, 1] = value  # sum overflows, in one sub-interval
+    trajectory._poly = type(polynomial).construct_fast(coefficients, polynomial.x)
     with pytest.raises(NonFiniteError, match="x_d is not finite"), np.errstate(over="ignore"):
         trajectory(instants)
 

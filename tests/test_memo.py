@@ -415,3 +415,24 @@ def test_the_checked_plants_are_bounded_weak_and_cleared():
     # names or a name given explicitly are checked each call and not remembered
     renamed = as_plant(last, name="renamed")
     assert renamed.name == "renamed" and memo.get(last) is None
+
+
+def test_the_polynomial_part_is_kept_with_the_reference():
+    """x_d of the same plant and move again shares the read-only coefficients of its
+    polynomial part (kept with the reference); a new reference computes them afresh (the
+    same values), another plant gets its own."""
+    import pickle
+
+    plant, move = _stage(), _move()
+    first = mrff.state_trajectory(plant, move)
+    second = mrff.state_trajectory(plant, move)
+    assert second._poly.c is first._poly.c and not first._poly.c.flags.writeable
+    fresh = mrff.state_trajectory(plant, pickle.loads(pickle.dumps(move)))
+    assert fresh._poly.c is not first._poly.c
+    np.testing.assert_array_equal(fresh._poly.c, first._poly.c)
+    # outputs in other units (y = 2 C x): the same move needs half the states
+    scaled = control.ss(plant.A, plant.B, 2.0 * plant.C, plant.D, outputs=plant.output_labels)
+    other = mrff.state_trajectory(scaled, move)
+    assert other._poly.c is not first._poly.c
+    instants = np.linspace(move.start, move.end, 7)
+    np.testing.assert_allclose(other(instants), first(instants) / 2.0, rtol=1e-13, atol=0.0)

@@ -82,6 +82,7 @@ from mrff.numerics.staircase import (
 )
 from mrff.plant import (
     PlantLike,
+    _checked_plant,
     _plant_and_matrices,
     check_period,
     same_realization,
@@ -212,7 +213,7 @@ class IndexChoices(list):
 # ---- lifting ----------------------------------------------------------------------------
 #: Attributes :class:`MultirateFeedforward` computes on first use (functools.cached_property);
 #: they are not pickled.
-_CACHED_ATTRIBUTES = frozenset({"_substitution", "_exp_minus_identity"})
+_CACHED_ATTRIBUTES = frozenset({"_substitution", "_exp_minus_identity", "_magnitude"})
 
 
 def _same_matrices(first, second) -> bool:
@@ -542,9 +543,10 @@ def admissible_indices(plant: PlantLike, *, T_u: float) -> IndexChoices:
     (0, 4) in physical coordinates, and 5.3e6, 2.3e6, 1.2e3, 1.3e5 and 7.5e7 in the
     balanced realization: (2, 2) is first in both.
     """
-    _, (A, B, C, _) = _plant_and_matrices(plant)
+    checked = _checked_plant(plant)
+    A, B, C, _ = checked.matrices  # read-only: the analyses only read them
     T_u = positive_scalar(T_u, "T_u", unit="s")
-    plant_key = (content_key(A, B, C), float(T_u))
+    plant_key = (checked.design_key, float(T_u))
     return IndexChoices(_admissible_choices(A, B, C, T_u, plant_key))
 
 
@@ -637,6 +639,7 @@ class _Design:
     columns: np.ndarray
     slots: np.ndarray
     substitution: tuple  # _substitution_factors
+    magnitude: np.ndarray  # |B| (for the amplification warning)
 
 
 #: The designs of the last few plants (:class:`_Design`), keyed by the exact bytes of
@@ -669,7 +672,9 @@ def _substitution_factors(lu, row_scale, column_scale, lifted_A):
     return read_only(order), read_only(lower), read_only(upper), read_only(permuted_A)
 
 
-def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _Design:
+def _designed(
+    A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None, matrices_key=None
+) -> _Design:
     """The lifted ``A``, ``B`` and the factors of eq. (44) for checked ``indices`` (None:
     the first admissible choice), from :data:`_DESIGNS` for a plant designed before (the
     same matrices bit for bit, ``T_u`` and indices).
@@ -680,7 +685,9 @@ def _designed(A_c, B_c, C_c, T_u: float, indices: tuple[int, ...] | None) -> _De
     NonFiniteError
         As :class:`MultirateFeedforward` (nothing is stored for a refused plant).
     """
-    plant_key = (content_key(A_c, B_c, C_c), float(T_u))
+    if matrices_key is None:
+        matrices_key = content_key(A_c, B_c, C_c)
+    plant_key = (matrices_key, float(T_u))
     key = (*plant_key, indices)
     design = _DESIGNS.get(key)
     if design is not None:
@@ -754,6 +761,7 @@ def _computed_design(A_c, B_c, C_c, T_u: float, indices, plant_key) -> _Design:
         columns=read_only(columns),
         slots=read_only(slots),
         substitution=_substitution_factors(lu, rows, columns, lifted_A),
+        magnitude=read_only(np.abs(lifted_B)),
     )
     return design
 
@@ -878,14 +886,14 @@ class MultirateFeedforward:
         input_delay: float = 0.0,
         delay_alignment: str = "advance",
     ):
-        continuous, (A_c, B_c, C_c, _) = _plant_and_matrices(plant)
+        continuous, (A_c, B_c, C_c, _), checked = _plant_and_matrices(plant)
         T_u = positive_scalar(T_u, "T_u", unit="s")
         input_delay = input_delay_value(input_delay, "input_delay")
         delay_alignment = delay_alignment_value(delay_alignment)
         n, m = B_c.shape
         if indices is not None:
             indices = _check_indices(indices, n, m)
-        design = _designed(A_c, B_c, C_c, T_u, indices)
+        design = _designed(A_c, B_c, C_c, T_u, indices, checked.design_key)
         indices, N = design.indices, design.samples_per_frame
         condition_number = design.condition_number
         if condition_number > ILL_CONDITIONED_THRESHOLD:
@@ -912,6 +920,7 @@ class MultirateFeedforward:
         object.__setattr__(self, "_column_scale", design.columns)
         object.__setattr__(self, "_slots", design.slots)
         object.__setattr__(self, "_substitution", design.substitution)  # not a field
+        object.__setattr__(self, "_magnitude", design.magnitude)  # not a field
         object.__setattr__(self, "input_delay", input_delay)
         object.__setattr__(self, "delay_alignment", delay_alignment)
         if delay_alignment == "clock" and input_delay:
@@ -1289,6 +1298,12 @@ class MultirateFeedforward:
         return _substitution_factors(self._lu, self._row_scale, self._column_scale, self.A)
 
     @functools.cached_property
+    def _magnitude(self) -> np.ndarray:
+        """``|B|`` of the lifted ``B`` (for :meth:`_warn_amplification`), made once per
+        design (with it, in :func:`_designed`, for a design built here)."""
+        return read_only(np.abs(self.B))
+
+    @functools.cached_property
     def _exp_minus_identity(self) -> np.ndarray:
         """``A - I``, accurate relative to itself (for :meth:`_polynomial_run`)."""
         return read_only(exponential_minus_identity(np.asarray(self.plant.A, float), self.T_f))
@@ -1371,7 +1386,7 @@ class MultirateFeedforward:
         ``largest = max_i |u[i]|`` per lifted input and ``trajectory_size = max |x_d|``."""
         if trajectory_size == 0.0:
             return
-        moved = np.abs(self.B) @ largest
+        moved = self._magnitude @ largest
         amplification = float(moved.max() / trajectory_size)
         if amplification > INPUT_AMPLIFICATION_THRESHOLD:
             expected = amplification * np.finfo(float).eps

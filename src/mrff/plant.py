@@ -8,6 +8,7 @@ realization is never changed: the matrices of the result are copies of the user'
 
 from __future__ import annotations
 
+import functools
 import re
 import sys
 import threading
@@ -28,7 +29,7 @@ from mrff.errors import (
     ParameterError,
     UnsupportedPlantError,
 )
-from mrff.numerics.staircase import register_memo
+from mrff.numerics.staircase import content_key, register_memo
 
 if TYPE_CHECKING:  # python-control and scipy.signal load only when a plant is built
     import control
@@ -226,6 +227,16 @@ class _CheckedPlant:
     name: str | None
     sources: tuple[tuple[np.dtype, tuple[int, ...], bytes], ...]
 
+    @functools.cached_property
+    def key(self) -> tuple:
+        """:func:`~mrff.numerics.staircase.content_key` of ``A, B, C, D`` (made once)."""
+        return content_key(*self.matrices)
+
+    @functools.cached_property
+    def design_key(self) -> tuple:
+        """:func:`~mrff.numerics.staircase.content_key` of ``A, B, C`` (made once)."""
+        return content_key(*self.matrices[:3])
+
     def describes(self, plant) -> bool:
         """True when ``plant`` still holds exactly what was checked (bit for bit)."""
         try:
@@ -331,7 +342,8 @@ def _checked_plant(plant: Any, **labels) -> _CheckedPlant:
 
 def _plant_and_matrices(plant: PlantLike, **labels):
     """:func:`as_plant` and :func:`plant_matrices` of its result at once (the matrices
-    checked once): ``(normalized, (A, B, C, D))``, the matrices copies of their own."""
+    checked once): ``(normalized, (A, B, C, D), checked)``, the matrices copies of their
+    own, ``checked`` the :class:`_CheckedPlant` (its content keys made once per plant)."""
     checked = _checked_plant(plant, **labels)
     A, B, C, D = checked.matrices
     input_labels, output_labels, state_labels = (list(names) for names in checked.labels)
@@ -351,7 +363,7 @@ def _plant_and_matrices(plant: PlantLike, **labels):
             states=state_labels,
             name=checked.name,
         )
-    return normalized, matrices
+    return normalized, matrices, checked
 
 
 #: The attributes of a python-control ``StateSpace`` (0.10) that :func:`_statespace_copy`

@@ -162,7 +162,7 @@ def state_trajectory(
     in the anti-stable block. This is the inverse Laplace transform of eq. (19) in closed
     form.
     """
-    normalized, (A, B, C, D) = _plant_and_matrices(plant)  # as_plant, matrices checked once
+    normalized, (A, B, C, D), checked = _plant_and_matrices(plant)  # as_plant, checked once
     if not isinstance(reference, Reference):
         raise MRFFTypeError(
             f"reference must be an mrff.Reference (e.g. point_to_point(...)), got "
@@ -192,7 +192,7 @@ def state_trajectory(
             A, B @ allocation, C, D @ allocation, method, rtol, given=input_allocation is not None
         )
     else:
-        core = _square_core(A, B, C, D, method, rtol)
+        core = _square_core(A, B, C, D, method, rtol, checked.key)
     return StateTrajectory(
         normalized,
         reference,
@@ -212,10 +212,13 @@ def state_trajectory(
 _CORES = Memo(8)
 
 
-def _square_core(A, B, C, D, method: str, rtol) -> Core:
+def _square_core(A, B, C, D, method: str, rtol, matrices_key=None) -> Core:
     """:func:`_core` of a plant without input allocation, from :data:`_CORES` when the
-    same plant (bit for bit) was analysed with the same method and ``rtol``."""
-    key = (content_key(A, B, C, D), method, float(rtol))
+    same plant (bit for bit) was analysed with the same method and ``rtol``
+    (``matrices_key``: ``content_key(A, B, C, D)`` if known)."""
+    if matrices_key is None:
+        matrices_key = content_key(A, B, C, D)
+    key = (matrices_key, method, float(rtol))
     core = _CORES.get(key)
     if core is None:
         core = _frozen(_core(A, B, C, D, method, rtol, given=None))
@@ -542,6 +545,23 @@ def _polynomial_part(fast: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     return result
 
 
+def _power_layout(coefficients: np.ndarray) -> np.ndarray:
+    """Taylor coefficients ``(S, order, n)`` in PPoly's layout: ``(order, S, n)``, highest
+    power first, C-contiguous."""
+    return np.ascontiguousarray(coefficients.transpose(1, 0, 2)[::-1])
+
+
+def _reference_polynomial(reference: Reference, fast: np.ndarray, inputs: np.ndarray):
+    """:func:`_polynomial_part` in PPoly's layout (:func:`_power_layout`), read-only and
+    kept with the reference for the last few ``fast`` (keyed by its bytes): the same
+    plant and move again build their x_d without recomputing it."""
+    return reference._kept(
+        ("polynomial", fast.shape, fast.tobytes()),
+        lambda: _power_layout(_polynomial_part(fast, inputs)),
+        most=4,
+    )
+
+
 def _series_terms(theta: float, degree: int) -> int:
     """Number of Taylor coefficients ``N + 1`` of ``eta`` on a sub-interval with
     ``||J|| l = theta`` and an input of degree ``d``: beyond ``q = d + 1`` the coefficients
@@ -785,7 +805,7 @@ class StateTrajectory:
             # enough for its power basis (_reference_counts); the grid and the Taylor
             # coefficients on it depend on the reference alone (kept with it)
             grid, inputs = _reference_grid(reference)
-            self._set_polynomial(_polynomial_part(core.fast, inputs), grid)
+            self._set_polynomial(_reference_polynomial(reference, core.fast, inputs), grid)
             self._stable = self._unstable = self._fast = None
             self.preactuation, self.start = 0.0, float(breakpoints[0])
             return
@@ -924,7 +944,7 @@ class StateTrajectory:
         if k:
             delta = _series(J_eta, start, forced_left, terms)  # (terms, S, k)
             coefficients[:, :terms] += np.einsum("nk,qsk->sqn", X, delta)
-        self._set_polynomial(coefficients, grid)
+        self._set_polynomial(_power_layout(coefficients), grid)
         deviations = np.vstack(
             [start[first, stable:] + at_start[:, stable:], Q[0, stable:] @ reference.final_value]
         )
@@ -936,12 +956,11 @@ class StateTrajectory:
         }
 
     def _set_polynomial(self, coefficients: np.ndarray, grid: np.ndarray) -> None:
-        """``x_d`` on ``[t_0, t_K)`` from its Taylor coefficients ``(S, order, n)``."""
+        """``x_d`` on ``[t_0, t_K)`` from its coefficients in PPoly's layout
+        (:func:`_power_layout`; read-only arrays are shared, not copied)."""
         # the grid is increasing and the shapes fit by construction: no PPoly checks
         self._poly = scipy.interpolate.PPoly.construct_fast(
-            np.ascontiguousarray(coefficients.transpose(1, 0, 2)[::-1]),
-            np.ascontiguousarray(grid, dtype=float),
-            extrapolate=False,
+            coefficients, np.ascontiguousarray(grid, dtype=float), extrapolate=False
         )
         self.__dict__.pop("_poly_derivative", None)  # its derivative follows on first use
 
