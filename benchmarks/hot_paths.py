@@ -312,17 +312,34 @@ def _exactness(section: Section, config: Config, long_move: bool = False) -> lis
     return failures
 
 
-_SCRIPT = """
-import json, time, warnings, numpy as np, mrff
+def _in_fresh_process(code: str, environment: dict, *, timeout: float):
+    """The JSON result of ``code`` run from the repository root in a fresh process with
+    ``environment`` (the repository put first on ``PYTHONPATH``), or None if it fails."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    environment = dict(environment)
+    environment["PYTHONPATH"] = os.pathsep.join(
+        [root, *filter(None, [environment.get("PYTHONPATH")])]
+    )
+    return last_json_line(code, environment, timeout=timeout, cwd=root)
+
+
+#: The start of the scripts run in fresh processes: the stage case and a best-of timer.
+_PRELUDE = """
+import json, time, numpy as np, mrff
 from benchmarks._common import stage_case
-from benchmarks.design import random_plant
-from mrff.numerics.staircase import clear_memos
 def best(f, r):
     b = float('inf')
     for _ in range(r):
         t = time.perf_counter(); f(); b = min(b, time.perf_counter() - t)
     return b
 plant, reference, T_u = stage_case()
+"""
+
+_SCRIPT = (
+    _PRELUDE
+    + """
+from benchmarks.design import random_plant
+from mrff.numerics.staircase import clear_memos
 def chain():
     xd = mrff.state_trajectory(plant, reference)
     ff = mrff.MultirateFeedforward(plant, T_u=T_u)
@@ -344,17 +361,12 @@ out = {{
 }}
 print(json.dumps(out))
 """
+)
 
 
-_SCALING_SCRIPT = """
-import json, time, numpy as np, mrff
-from benchmarks._common import stage_case
-def best(f, r):
-    b = float('inf')
-    for _ in range(r):
-        t = time.perf_counter(); f(); b = min(b, time.perf_counter() - t)
-    return b
-plant, reference, T_u = stage_case()
+_SCALING_SCRIPT = (
+    _PRELUDE
+    + """
 ff = mrff.MultirateFeedforward(plant, T_u=T_u)
 xd = mrff.state_trajectory(plant, reference)
 out = {{}}
@@ -373,6 +385,7 @@ for frames in {sizes}:
     del long, signal
 print(json.dumps(out))
 """
+)
 
 #: glibc settings under which freed memory stays in the process and is handed out again
 #: (no array is ever a fresh mmap): the per-frame cost without the kernel's first touch
@@ -388,13 +401,9 @@ def _scaling(section: Section, config: Config) -> dict[str, float] | None:
         return None
     small, large = config.pick((10**6, 10**7), (10**3, 10**4))
     code = _SCALING_SCRIPT.format(sizes=[small, large], repeats=config.pick(5, 1))
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     environment = dict(config.environment)
     environment.update(_REUSED_HEAP)
-    environment["PYTHONPATH"] = os.pathsep.join(
-        [root, *filter(None, [environment.get("PYTHONPATH")])]
-    )
-    result = last_json_line(code, environment, timeout=900, cwd=root)
+    result = _in_fresh_process(code, environment, timeout=900)
     if result is None:
         return None
     per_small, per_large = result[str(small)], result[str(large)]
@@ -435,7 +444,6 @@ def _threads(section: Section, config: Config) -> float | None:
     frames, samples = config.pick((10**6, 2 * 10**6), (10**3, 10**4))
     order, indices = config.pick((100, (20, 20, 20, 20, 10, 10)), (12, (2, 2, 2, 2, 2, 2)))
     code = _SCRIPT.format(frames=frames, samples=samples, order=order, indices=indices)
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     results: dict[str, dict[str, float]] = {"default": {}, "one": {}}
     # alternating rounds, best per call: other jobs on the machine then weigh on both alike
     for _ in range(config.pick(3, 1)):
@@ -444,10 +452,7 @@ def _threads(section: Section, config: Config) -> float | None:
             for variable in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
                 environment.pop(variable, None)
             environment.update(extra)
-            environment["PYTHONPATH"] = os.pathsep.join(
-                [root, *filter(None, [environment.get("PYTHONPATH")])]
-            )
-            result = last_json_line(code, environment, timeout=600, cwd=root)
+            result = _in_fresh_process(code, environment, timeout=600)
             if result is None:
                 return None
             for key, value in result.items():
