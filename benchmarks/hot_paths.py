@@ -393,6 +393,10 @@ print(json.dumps(out))
 _REUSED_HEAP = {"MALLOC_MMAP_THRESHOLD_": str(2**32), "MALLOC_TRIM_THRESHOLD_": str(2**36)}
 
 
+#: Fresh processes :func:`_scaling` takes the best of.
+_SCALING_PROCESSES = 3
+
+
 def _scaling(section: Section, config: Config) -> dict[str, float] | None:
     """Per-frame time at 10^7 frames over 10^6 (simulate: per sample, 2x10^7 over 2x10^6)
     in a fresh process whose allocator reuses freed memory (:data:`_REUSED_HEAP`);
@@ -403,10 +407,19 @@ def _scaling(section: Section, config: Config) -> dict[str, float] | None:
     code = _SCALING_SCRIPT.format(sizes=[small, large], repeats=config.pick(5, 1))
     environment = dict(config.environment)
     environment.update(_REUSED_HEAP)
-    result = _in_fresh_process(code, environment, timeout=900)
-    if result is None:
-        return None
-    per_small, per_large = result[str(small)], result[str(large)]
+    # the best of several processes: where the heap puts the arrays (and whether the
+    # kernel backs them with huge pages) differs from process to process and changes
+    # simulate's time per sample by up to ~40 %, at any size
+    best: dict[str, dict[str, float]] = {}
+    for _ in range(config.pick(_SCALING_PROCESSES, 1)):
+        result = _in_fresh_process(code, environment, timeout=900)
+        if result is None:
+            return None
+        for size, times in result.items():
+            kept = best.setdefault(size, {})
+            for key, value in times.items():
+                kept[key] = min(kept.get(key, float("inf")), value)
+    per_small, per_large = best[str(small)], best[str(large)]
     growth = {key: per_large[key] / per_small[key] for key in per_small}
     rows = [
         [
@@ -429,7 +442,7 @@ def _scaling(section: Section, config: Config) -> dict[str, float] | None:
         "is a fresh mapping whose pages the kernel zeroes on first touch, which doubles the "
         "cost of merely filling the 10^7-frame result; here that cost is gone and what "
         "remains is the library's own growth, best of "
-        f"{config.pick(5, 1)}:"
+        f"{config.pick(5, 1)} calls in each of {config.pick(_SCALING_PROCESSES, 1)} processes:"
     )
     section.table(
         ["path", f"per frame at {count(small)}", f"per frame at {count(large)}", "growth"], rows
