@@ -504,10 +504,11 @@ def _design(section: Section, config: Config) -> float:
     return elapsed
 
 
-def _chain(section: Section, config: Config) -> float:
-    """The 20 ms chain, warm (the same plant each call: the plant-level analyses come
-    from their memos) and cold (a new plant each call, one bit of B changed: every
-    plant-level analysis computed); returns the warm time."""
+def _chain(section: Section, config: Config) -> tuple[float, float, float]:
+    """The 20 ms chain, warm (the same plant and move each call: the analyses come from
+    their memos), with a new copy of the move each call (the move's own preparation
+    computed), and cold (a new plant each call, one bit of B changed, and a new move:
+    every analysis computed); returns the three times."""
     import control
 
     plant, reference, T_u = stage_case()
@@ -526,12 +527,14 @@ def _chain(section: Section, config: Config) -> float:
             name=plant.name,
         )
 
-    def timed(plants, cold: bool):
+    def new_move():
+        # a fresh copy of the move: none of the values a Reference keeps
+        return pickle.loads(pickle.dumps(reference))
+
+    def timed(cases):
         parts: dict[str, float] = {}
         best = float("inf")
-        for case in plants:
-            # cold: also a fresh copy of the move (without the values a Reference keeps)
-            move = pickle.loads(pickle.dumps(reference)) if cold else reference
+        for case, move in cases:
             begin = time.perf_counter()
             xd = mrff.state_trajectory(case, move)
             middle = time.perf_counter()
@@ -554,19 +557,40 @@ def _chain(section: Section, config: Config) -> float:
                 parts[key] = min(parts.get(key, float("inf")), value)
         return best, parts
 
-    warm, warm_parts = timed([plant] * config.pick(300, 3), cold=False)
-    cold, cold_parts = timed([fresh(k) for k in range(1, runs + 1)], cold=True)
+    # rounds that alternate the cases: a burst of load on the (shared) machine then
+    # weighs on every case alike instead of on whichever ran during it
+    rounds, per_round = config.pick((10, 40), (1, 3))
+    repeats = rounds * per_round
+    plants = iter([fresh(k) for k in range(1, runs + 1)])
+    found: dict[str, tuple[float, dict[str, float]]] = {}
+    for _ in range(rounds):
+        for name, cases in (
+            ("warm", [(plant, reference)] * per_round),
+            ("moved", [(plant, new_move()) for _ in range(per_round)]),
+            ("cold", [(next(plants), new_move()) for _ in range(runs // rounds)]),
+        ):
+            best, parts = timed(cases)
+            if name in found:
+                previous, kept = found[name]
+                best = min(best, previous)
+                parts = {key: min(value, kept[key]) for key, value in parts.items()}
+            found[name] = (best, parts)
+    (warm, warm_parts), (moved, moved_parts), (cold, cold_parts) = (
+        found[name] for name in ("warm", "moved", "cold")
+    )
 
     def steps(parts):
         return ", ".join(f"{key} {seconds(value)}" for key, value in parts.items())
 
     section.text(
-        f"The paper's 20 ms move, whole chain, best of {config.pick(300, 3)} runs warm and "
-        f"{runs} cold: warm (the same plant each call) {seconds(warm)} ({steps(warm_parts)}); "
-        f"cold (a new plant and a fresh copy of "
-        f"the move each call, so every analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
+        f"The paper's 20 ms move, whole chain, best of {repeats} runs warm and with a new "
+        f"move, {runs} cold: warm (the same plant and move each call) {seconds(warm)} "
+        f"({steps(warm_parts)}); the same plant with a new copy of the move each call "
+        f"(the move's own preparation computed: Taylor coefficients, values at the samples) "
+        f"{seconds(moved)} ({steps(moved_parts)}); cold (a new plant and a new copy of the "
+        f"move each call, so every analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
     )
-    return warm, cold
+    return warm, moved, cold
 
 
 def run(config: Config) -> Section:
@@ -576,7 +600,7 @@ def run(config: Config) -> Section:
     _trajectory_row(section, config)
     failures = _exactness(section, config) + _exactness(section, config, long_move=True)
     design_seconds = _design(section, config)
-    chain_seconds, cold_chain_seconds = _chain(section, config)
+    chain_seconds, moved_chain_seconds, cold_chain_seconds = _chain(section, config)
     threads = _threads(section, config)
     reused = _scaling(section, config)
     if config.quick:
@@ -641,8 +665,10 @@ def run(config: Config) -> Section:
         ),
         Target(
             "the paper's 20 ms chain (state trajectory .. tracking errors), the same stage "
-            "again (plant analyses recalled); in brackets a new plant and move each call",
-            f"{seconds(chain_seconds)} ({seconds(cold_chain_seconds)} cold)",
+            "and move again (analyses recalled); in brackets a new copy of the move each "
+            "call, and a new plant and move each call",
+            f"{seconds(chain_seconds)} ({seconds(moved_chain_seconds)} new move, "
+            f"{seconds(cold_chain_seconds)} cold)",
             f"<= {seconds(CHAIN_SECONDS)}",
             chain_seconds <= CHAIN_SECONDS,
         ),

@@ -384,12 +384,13 @@ class Reference:
                     np.multiply(total, ratio, out=total)
                     np.add(total, terms[step], out=total)
                 for order in range(degree):  # near^0 = 1: the last order is done
-                    total[order] *= (near ** (degree - order))[:, None]
+                    total[order] *= (near ** (degree - order))[:, None]  # numpy's own powers
                 result[:, rows] = total
-            with np.errstate(over="ignore", under="ignore"):
-                for order in range(1, degree + 1):
-                    factor = np.float_power(self._widths, -order)
-                    result[order] *= factor[piece][:, None]
+            if degree:
+                with np.errstate(over="ignore", under="ignore"):
+                    orders = -np.arange(1, degree + 1, dtype=float)[:, None]
+                    factors = np.float_power(self._widths[None, :], orders)  # (d, K)
+                    result[1:] *= factors[:, piece][:, :, None]
             if not np.isfinite(result[1:]).all():  # the values themselves: as _pieces
                 order = 1 + int(np.argmin(np.isfinite(result[1:]).all(axis=(1, 2))))
                 width = float(self._widths[piece].min())
@@ -754,10 +755,7 @@ def _bernstein_to_power(reference: Reference) -> np.ndarray:
     u_j h^-j``."""
     bernstein = np.array(reference._bernstein)
     degree = bernstein.shape[0] - 1
-    weights = np.zeros((degree + 1, degree + 1))
-    for j in range(degree + 1):
-        for i in range(j + 1):
-            weights[j, i] = (-1) ** (j - i) * comb(degree, j) * comb(j, i)
+    weights = _power_weights(degree)
     amplitude = np.abs(bernstein).max(axis=0)
     amplitude = np.where(amplitude > 0.0, amplitude, 1.0)
     normalized = np.einsum("ji,ikp->jkp", weights, bernstein / amplitude) * amplitude
@@ -775,6 +773,26 @@ def _bernstein_to_power(reference: Reference) -> np.ndarray:
             "width^-degree); use the normalized Reference.bernstein coefficients"
         )
     return coefficients[::-1]
+
+
+@functools.lru_cache(maxsize=16)
+def _power_weights(degree: int) -> np.ndarray:
+    """``(-1)^(j-i) C(d, j) C(j, i)`` for ``i <= j`` (zero above), the integer map from
+    Bernstein to power coefficients of degree ``d`` (read-only)."""
+    weights = np.zeros((degree + 1, degree + 1))
+    for j in range(degree + 1):
+        for i in range(j + 1):
+            weights[j, i] = (-1) ** (j - i) * comb(degree, j) * comb(j, i)
+    weights.setflags(write=False)
+    return weights
+
+
+@functools.lru_cache(maxsize=64)
+def _binomials(degree: int) -> np.ndarray:
+    """``C(d, i)``, ``i = 0..d``, as floats (read-only)."""
+    values = np.array([float(comb(degree, i)) for i in range(degree + 1)])
+    values.setflags(write=False)
+    return values
 
 
 def _bernstein_values(
@@ -813,7 +831,7 @@ def _weighted(coefficients: np.ndarray) -> np.ndarray:
     """``C(d, i) c_i`` for ``c`` of shape ``(d + 1, K, p)``: the terms of
     :func:`_bernstein_values`."""
     degree = coefficients.shape[0] - 1
-    return np.stack([comb(degree, i) * coefficients[i] for i in range(degree + 1)])
+    return _binomials(degree)[:, None, None] * coefficients
 
 
 @functools.lru_cache(maxsize=8)
@@ -839,10 +857,10 @@ def _horner_terms(reference: Reference) -> tuple[np.ndarray, np.ndarray]:
         for order in range(degree + 1):
             differences = reference._scaled_differences(order)
             own = degree - order
-            for i in range(own + 1):
-                term = comb(own, i) * differences[i]
-                lower[order + own - i, order] = term
-                upper[order + i, order] = term
+            terms = _binomials(own)[:, None, None] * differences  # C(own, i) Delta^j b_i
+            steps = np.arange(own + 1)
+            lower[order + own - steps, order] = terms
+            upper[order + steps, order] = terms
         cached = reference._differences["horner"] = (lower, upper)
     return cached
 
