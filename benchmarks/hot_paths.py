@@ -504,41 +504,56 @@ def _design(section: Section, config: Config) -> float:
     return elapsed
 
 
-def _chain(section: Section, config: Config) -> tuple[float, float, float]:
-    """The 20 ms chain, warm (the same plant and move each call: the analyses come from
-    their memos), with a new copy of the move each call (the move's own preparation
-    computed), and cold (a new plant each call, one bit of B changed, and a new move:
-    every analysis computed); returns the three times."""
-    import control
+class _Chain:
+    """The paper's 20 ms chain, timed in three cases: warm (the same plant and move each
+    call: the analyses come from their memos), with a new copy of the move each call (the
+    move's own preparation computed), and cold (a new plant each call, one bit of B
+    changed, and a new move: every analysis computed).
 
-    plant, reference, T_u = stage_case()
-    runs = config.pick(30, 3)  # cold: ~10 ms each; warm: ~1 ms each, so more of them
+    Each round times every case in turn (a burst of load on the shared machine then
+    weighs on all alike), and :meth:`measure` is called at several points of the section,
+    so the best of each case is taken over rounds spread across a minute or more rather
+    than over one burst of a few seconds."""
 
-    def fresh(k: int):
-        # the same stage, B changed in its last bits: a plant no memo has seen
-        return control.ss(
-            plant.A,
-            plant.B * (1.0 + k * 2.0**-50),
-            plant.C,
-            plant.D,
-            inputs=plant.input_labels,
-            outputs=plant.output_labels,
-            states=plant.state_labels,
-            name=plant.name,
+    def __init__(self, config: Config, sittings: int):
+        import control
+
+        self.plant, self.reference, self.T_u = stage_case()
+        rounds, self.per_round = config.pick((4, 30), (1, 3))
+        self.rounds, self.cold_per_round = rounds, config.pick(3, 3)
+        plant = self.plant
+        total = rounds * sittings * self.cold_per_round
+        # the same stage, B changed in its last bits: plants no memo has seen
+        self.plants = iter(
+            [
+                control.ss(
+                    plant.A,
+                    plant.B * (1.0 + k * 2.0**-50),
+                    plant.C,
+                    plant.D,
+                    inputs=plant.input_labels,
+                    outputs=plant.output_labels,
+                    states=plant.state_labels,
+                    name=plant.name,
+                )
+                for k in range(1, total + 1)
+            ]
         )
+        self.found: dict[str, tuple[float, dict[str, float]]] = {}
+        self.counts: dict[str, int] = {}
 
-    def new_move():
+    def _new_move(self):
         # a fresh copy of the move: none of the values a Reference keeps
-        return pickle.loads(pickle.dumps(reference))
+        return pickle.loads(pickle.dumps(self.reference))
 
-    def timed(cases):
+    def _timed(self, cases):
         parts: dict[str, float] = {}
         best = float("inf")
         for case, move in cases:
             begin = time.perf_counter()
             xd = mrff.state_trajectory(case, move)
             middle = time.perf_counter()
-            ff = mrff.MultirateFeedforward(case, T_u=T_u)
+            ff = mrff.MultirateFeedforward(case, T_u=self.T_u)
             designed = time.perf_counter()
             signal = ff.input(xd, duration=0.02)
             fed = time.perf_counter()
@@ -557,52 +572,62 @@ def _chain(section: Section, config: Config) -> tuple[float, float, float]:
                 parts[key] = min(parts.get(key, float("inf")), value)
         return best, parts
 
-    # rounds that alternate the cases: a burst of load on the (shared) machine then
-    # weighs on every case alike instead of on whichever ran during it
-    rounds, per_round = config.pick((10, 40), (1, 3))
-    repeats = rounds * per_round
-    plants = iter([fresh(k) for k in range(1, runs + 1)])
-    found: dict[str, tuple[float, dict[str, float]]] = {}
-    for _ in range(rounds):
-        for name, cases in (
-            ("warm", [(plant, reference)] * per_round),
-            ("moved", [(plant, new_move()) for _ in range(per_round)]),
-            ("cold", [(next(plants), new_move()) for _ in range(runs // rounds)]),
-        ):
-            best, parts = timed(cases)
-            if name in found:
-                previous, kept = found[name]
-                best = min(best, previous)
-                parts = {key: min(value, kept[key]) for key, value in parts.items()}
-            found[name] = (best, parts)
-    (warm, warm_parts), (moved, moved_parts), (cold, cold_parts) = (
-        found[name] for name in ("warm", "moved", "cold")
-    )
+    def measure(self) -> None:
+        """One sitting: :attr:`rounds` rounds of every case."""
+        plant, reference, count = self.plant, self.reference, self.per_round
+        for _ in range(self.rounds):
+            for name, cases in (
+                ("warm", [(plant, reference)] * count),
+                ("moved", [(plant, self._new_move()) for _ in range(count)]),
+                (
+                    "cold",
+                    [(next(self.plants), self._new_move()) for _ in range(self.cold_per_round)],
+                ),
+            ):
+                best, parts = self._timed(cases)
+                if name in self.found:
+                    previous, kept = self.found[name]
+                    best = min(best, previous)
+                    parts = {key: min(value, kept[key]) for key, value in parts.items()}
+                self.found[name] = (best, parts)
+                self.counts[name] = self.counts.get(name, 0) + len(cases)
 
-    def steps(parts):
-        return ", ".join(f"{key} {seconds(value)}" for key, value in parts.items())
+    def report(self, section: Section) -> tuple[float, float, float]:
+        """The section's text; returns the best warm, new-move and cold times."""
+        (warm, warm_parts), (moved, moved_parts), (cold, cold_parts) = (
+            self.found[name] for name in ("warm", "moved", "cold")
+        )
 
-    section.text(
-        f"The paper's 20 ms move, whole chain, best of {repeats} runs warm and with a new "
-        f"move, {runs} cold: warm (the same plant and move each call) {seconds(warm)} "
-        f"({steps(warm_parts)}); the same plant with a new copy of the move each call "
-        f"(the move's own preparation computed: Taylor coefficients, values at the samples) "
-        f"{seconds(moved)} ({steps(moved_parts)}); cold (a new plant and a new copy of the "
-        f"move each call, so every analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
-    )
-    return warm, moved, cold
+        def steps(parts):
+            return ", ".join(f"{key} {seconds(value)}" for key, value in parts.items())
+
+        section.text(
+            f"The paper's 20 ms move, whole chain, best of {self.counts['warm']} runs warm, "
+            f"{self.counts['moved']} with a new move and {self.counts['cold']} cold, in rounds "
+            "that alternate the cases, at the start, middle and end of this section: warm "
+            f"(the same plant and move each call) {seconds(warm)} ({steps(warm_parts)}); the "
+            "same plant with a new copy of the move each call (the move's own preparation "
+            "computed: Taylor coefficients, values at the samples) "
+            f"{seconds(moved)} ({steps(moved_parts)}); cold (a new plant and a new copy of the "
+            f"move each call, so every analysis is computed) {seconds(cold)} ({steps(cold_parts)})."
+        )
+        return warm, moved, cold
 
 
 def run(config: Config) -> Section:
     section = Section("Hot paths")
+    chain = _Chain(config, sittings=3)
+    chain.measure()
     input_per_frame, input_ratio, input_peak = _input_rows(section, config)
     sim_per_sample, sim_ratio, sim_peak = _simulate_rows(section, config)
+    chain.measure()
     _trajectory_row(section, config)
     failures = _exactness(section, config) + _exactness(section, config, long_move=True)
     design_seconds = _design(section, config)
-    chain_seconds, moved_chain_seconds, cold_chain_seconds = _chain(section, config)
     threads = _threads(section, config)
     reused = _scaling(section, config)
+    chain.measure()
+    chain_seconds, moved_chain_seconds, cold_chain_seconds = chain.report(section)
     if config.quick:
         return section
     # per-frame growth from 10^6 to 10^7 over that of the write limit itself: returned
