@@ -364,8 +364,18 @@ print(json.dumps(out))
 )
 
 
+#: Pages of one size at every size: no transparent huge pages for the measuring process.
+_NO_HUGE_PAGES = """
+import ctypes
+try:
+    ctypes.CDLL(None).prctl(41, 1, 0, 0, 0)  # PR_SET_THP_DISABLE (Linux)
+except (AttributeError, OSError):
+    pass
+"""
+
 _SCALING_SCRIPT = (
-    _PRELUDE
+    _NO_HUGE_PAGES
+    + _PRELUDE
     + """
 ff = mrff.MultirateFeedforward(plant, T_u=T_u)
 xd = mrff.state_trajectory(plant, reference)
@@ -407,9 +417,9 @@ def _scaling(section: Section, config: Config) -> dict[str, float] | None:
     code = _SCALING_SCRIPT.format(sizes=[small, large], repeats=config.pick(5, 1))
     environment = dict(config.environment)
     environment.update(_REUSED_HEAP)
-    # the best of several processes: where the heap puts the arrays (and whether the
-    # kernel backs them with huge pages) differs from process to process and changes
-    # simulate's time per sample by up to ~40 %, at any size
+    # the best of several processes, each with transparent huge pages off: whether the
+    # kernel has huge pages to give changes simulate's time per sample by up to ~40 %
+    # (30 against 40 ns on this machine), at either size, from process to process
     best: dict[str, dict[str, float]] = {}
     for _ in range(config.pick(_SCALING_PROCESSES, 1)):
         result = _in_fresh_process(code, environment, timeout=900)
@@ -440,8 +450,11 @@ def _scaling(section: Section, config: Config) -> dict[str, float] | None:
         "allocator hands freed memory out again (`MALLOC_MMAP_THRESHOLD_=2^32 "
         "MALLOC_TRIM_THRESHOLD_=2^36`, glibc): with glibc's defaults every array above 32 MiB "
         "is a fresh mapping whose pages the kernel zeroes on first touch, which doubles the "
-        "cost of merely filling the 10^7-frame result; here that cost is gone and what "
-        "remains is the library's own growth, best of "
+        "cost of merely filling the 10^7-frame result; here that cost is gone, and with "
+        "transparent huge pages off for the process (`prctl(PR_SET_THP_DISABLE)`: whether "
+        "the kernel has huge pages to give changes simulate's time per sample by up to "
+        "40 % at either size) every size has pages of one size; what remains is the "
+        "library's own growth, best of "
         f"{config.pick(5, 1)} calls in each of {config.pick(_SCALING_PROCESSES, 1)} processes:"
     )
     section.table(
@@ -703,9 +716,9 @@ def run(config: Config) -> Section:
         section.targets.insert(
             5,
             Target(
-                "per-frame time at 10^7 over 10^6, freed memory reused by the allocator (no "
-                "fresh pages: ff.input; long move; simulate per sample); in brackets the "
-                "write limit's own",
+                "per-frame time at 10^7 over 10^6, freed memory reused by the allocator and "
+                "pages of one size (no fresh pages, no huge pages: ff.input; long move; "
+                "simulate per sample); in brackets the write limit's own",
                 ", ".join(f"{value:.2f}x" for value in library) + f" ({reused['fill']:.2f}x)",
                 f"<= {SCALING_RATIO:g}x",
                 max(library) <= SCALING_RATIO,
