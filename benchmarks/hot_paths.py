@@ -560,6 +560,16 @@ class _Chain:
         return pickle.loads(pickle.dumps(self.reference))
 
     def _timed(self, cases):
+        # garbage collection off while timing, as timeit does: a collection pass over the
+        # objects earlier sections left behind would land in whichever call triggers it
+        gc.collect()
+        gc.disable()
+        try:
+            return self._timed_calls(cases)
+        finally:
+            gc.enable()
+
+    def _timed_calls(self, cases):
         parts: dict[str, float] = {}
         best = float("inf")
         for case, move in cases:
