@@ -122,8 +122,9 @@ def _check_timebase(plant, control_module) -> None:
 
 def _normalized(plant, *, inputs=None, outputs=None, states=None, name=None, copy=True):
     """The checked ``(A, B, C, D)`` and the labels of :func:`as_plant`, without building
-    a python-control object (slow: ~0.2 ms). The matrices are fresh float arrays (the
-    user's own with ``copy=False`` where they are float arrays already: for reading only)."""
+    a python-control object (slow: ~0.2 ms). The matrices are fresh float arrays; with
+    ``copy=False`` they are for reading only (the user's own where they are float arrays
+    already, or the read-only ones of :class:`_CheckedPlants` for a plant checked before)."""
     if name is not None and not isinstance(name, str):
         raise MRFFTypeError(f"name must be a string, got {type(name).__name__} {name!r}")
     if name is not None and _DOTTED.match(name):  # python-control's own rule

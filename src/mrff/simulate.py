@@ -317,8 +317,8 @@ def simulate(
     the block recursion agrees with the plain loop to a few ``eps`` without drift, also on
     undamped plants over 10^7 samples (:mod:`mrff.numerics.recursion`).
     """
-    # the checked matrices (the plant's own where they are float arrays: only read here)
-    # and names, without building a python-control object (~0.1 ms)
+    # the checked matrices (read-only copies, only read here) and names, without building
+    # a python-control object; a plant passed before unchanged is not checked again
     checked = _checked_plant(plant)
     A, B, C, D = checked.matrices
     n, m = B.shape
