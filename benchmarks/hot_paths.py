@@ -2,8 +2,9 @@
 
 - **write limit**: ``np.empty(shape).fill(0.0)`` of every array the call returns (for
   ``ff.input`` the signal's values and times; for ``simulate`` times, states and outputs;
-  for ``x_d`` its values), best of the repeats: the time to write the result once. Each
-  hot path is reported as a multiple of it.
+  for ``x_d`` its values): the time to write the result once. Each hot path is reported
+  as a multiple of it, the two timed in alternating rounds (best of each), every result
+  dropped before the next call.
 - **memory**: tracemalloc's peak during the call (numpy reports its buffers to it) over
   the bytes of the returned arrays.
 - **per frame / per sample** at 10^5, 10^6 and 10^7 (the last once; ``--quick`` shrinks
@@ -37,7 +38,6 @@ from benchmarks._common import (
     Config,
     Section,
     Target,
-    best_of,
     best_of_cold,
     count,
     last_json_line,
@@ -56,15 +56,38 @@ DESIGN_SECONDS = 0.5  # MultirateFeedforward, n = 200, m = 8, indices (25,...,25
 CHAIN_SECONDS = 1e-3  # the 20 ms move: state_trajectory .. tracking_errors
 
 
-def _fill_seconds(arrays, repeats: int) -> float:
-    """Best time to write arrays of these shapes once (``np.empty(...).fill``)."""
-    shapes = [array.shape for array in arrays]
+def _fill(shapes) -> None:
+    """Write fresh arrays of these shapes once, each freed at once (the write limit)."""
+    for shape in shapes:
+        np.empty(shape).fill(0.0)
 
-    def fill():
-        for shape in shapes:
-            np.empty(shape).fill(0.0)
 
-    return best_of(fill, max(3, repeats))[0]
+def _against_write_limit(function, arrays_of, config: Config, budget: float = 3.0):
+    """Best time of ``function()`` and best time of its write limit (filling fresh arrays
+    of the shapes it returns), in alternating rounds, and the number of rounds.
+
+    Alternating, so that a slow spell of the shared machine weighs on both alike; every
+    result is dropped before the next call, as the write limit's arrays are, so that both
+    find the same memory in the allocator (instead of the call paying fresh pages for its
+    results while earlier ones are still held)."""
+    begin = time.perf_counter()
+    result = function()
+    first = time.perf_counter() - begin
+    shapes = [array.shape for array in arrays_of(result)]
+    del result
+    begin = time.perf_counter()
+    _fill(shapes)
+    limit = time.perf_counter() - begin
+    rounds = int(max(2, min(3 * config.repeats, budget // max(first + limit, 1e-9))))
+    best = first
+    for _ in range(rounds):
+        begin = time.perf_counter()
+        function()
+        best = min(best, time.perf_counter() - begin)
+        begin = time.perf_counter()
+        _fill(shapes)
+        limit = min(limit, time.perf_counter() - begin)
+    return best, limit, rounds + 1
 
 
 def _peak_ratio(function, arrays_of) -> float:
@@ -102,13 +125,6 @@ def _size_row(
     return row
 
 
-def _timed(function, config: Config, budget: float = 3.0):
-    first, result = best_of(function, 1)
-    repeats = int(max(1, min(config.repeats, budget // max(first, 1e-9))))
-    elapsed, result = best_of(function, repeats)
-    return min(first, elapsed), result, repeats + 1
-
-
 def _input_rows(section: Section, config: Config):
     """ff.input for the 20 ms move then the steady state, and for one move lasting all the
     frames, at 10^5, 10^6 and 10^7 frames; returns per-frame times, ratios to the write
@@ -128,15 +144,13 @@ def _input_rows(section: Section, config: Config):
             else:
                 xd = trajectory
             call = lambda f=frames, x=xd: design.input(x, duration=f * design.T_f)  # noqa: E731
-            elapsed, signal, runs = _timed(call, config)
-            limit = _fill_seconds(_signal_arrays(signal), runs)
+            elapsed, limit, runs = _against_write_limit(call, _signal_arrays, config)
             peak = _peak_ratio(call, _signal_arrays) if frames <= 10**6 else float("nan")
             key = (case, frames)
             per_frame[key] = elapsed / frames
             ratios[key], peaks[key] = elapsed / limit, peak
             name = "20 ms move, steady tail" if case == "move" else "one move over all frames"
             rows.append([name, *_size_row(frames, elapsed, limit, peak, runs, per_limit=True)])
-            del signal
     section.text(
         "Two cases: the paper's 20 ms move, then the steady state (the frames after the move "
         "are one solve and a block copy); and one move as long as the horizon, where every "
@@ -146,8 +160,8 @@ def _input_rows(section: Section, config: Config):
     section.text(
         f"`design.input(x_d, duration=frames * T_f)`, the stage's {design.indices} design "
         f"(N = {design.samples_per_frame}); write limit = filling the returned values and "
-        "times (fresh arrays, as the call returns); memory = tracemalloc peak / returned "
-        "arrays:"
+        "times (fresh arrays, as the call returns), timed alternately with the call (best of "
+        "each); memory = tracemalloc peak / returned arrays:"
     )
     section.table(
         [
@@ -171,42 +185,21 @@ def _simulate_rows(section: Section, config: Config):
     sizes = config.pick([10**5, 2 * 10**6, 10**7], [10**3, 2 * 10**4])
     rows, per_sample, ratios, peaks = [], {}, {}, {}
 
-    def timed(function, budget: float = 3.0):
-        # like _timed, but every result is dropped before the next call, as the write
-        # limit's arrays are (_fill_seconds frees each at once): both calls then find the
-        # same memory in the allocator, instead of simulate paying fresh pages (kernel
-        # zeroing) for its results while earlier ones are still held
-        begin = time.perf_counter()
-        result = function()
-        first = time.perf_counter() - begin
-        shapes = [array.shape for array in _result_arrays(result)]
-        del result
-        repeats = int(max(1, min(config.repeats, budget // max(first, 1e-9))))
-        best = first
-        for _ in range(repeats):
-            begin = time.perf_counter()
-            function()
-            best = min(best, time.perf_counter() - begin)
-        # shapes only (no memory): the write limit allocates its own arrays
-        return best, [np.broadcast_to(0.0, shape) for shape in shapes], repeats + 1
-
     for K in sizes:
         values = np.random.default_rng(7).standard_normal((K, 2))
         signal = mrff.FeedforwardSignal.from_array(values, T_u=T_u, samples_per_frame=2)
         del values
         call = lambda s=signal: mrff.simulate(plant, s)  # noqa: E731
-        elapsed, shaped, runs = timed(call)
-        limit = _fill_seconds(shaped, runs)
-        del shaped
+        elapsed, limit, runs = _against_write_limit(call, _result_arrays, config)
         peak = _peak_ratio(call, _result_arrays) if K <= 2 * 10**6 else float("nan")
         per_sample[K] = elapsed / K
         ratios[K], peaks[K] = elapsed / limit, peak
         rows.append(_size_row(K, elapsed, limit, peak, runs))
         del signal
     section.text(
-        "`mrff.simulate(stage, signal)`, seeded random input, each result dropped before the "
-        "next call (as the write limit's arrays are); write limit = filling the returned "
-        "times, states and outputs:"
+        "`mrff.simulate(stage, signal)`, seeded random input, alternating with its write limit "
+        "(best of each, every result dropped before the next call); write limit = filling "
+        "the returned times, states and outputs:"
     )
     section.table(
         ["samples", "simulate", "write limit", "ratio", "per sample", "memory", "runs"], rows
@@ -219,8 +212,9 @@ def _trajectory_row(section: Section, config: Config) -> None:
     trajectory = mrff.state_trajectory(plant, reference)
     K = config.pick(10**6, 10**4)
     instants = np.linspace(reference.start, reference.end, K, endpoint=False)
-    elapsed, values, runs = _timed(lambda: trajectory(instants), config)
-    limit = _fill_seconds([values], runs)
+    elapsed, limit, _ = _against_write_limit(
+        lambda: trajectory(instants), lambda values: (values,), config
+    )
     peak = _peak_ratio(lambda: trajectory(instants), lambda v: (v,))
     section.text(
         f"`x_d(t)` at {count(K)} instants inside the move: {seconds(elapsed)}, write limit "
@@ -354,7 +348,7 @@ signal = mrff.FeedforwardSignal.from_array(
     np.random.default_rng(7).standard_normal(({samples}, 2)), T_u=T_u, samples_per_frame=2)
 big = random_plant({order}, 6, np.random.default_rng(2024))
 out = {{
-    "chain": best(chain, 20),
+    "chain": best(chain, 200),  # ~1 ms a call: a big sample on a shared machine
     "input": best(lambda: ff.input(xd, duration={frames} * ff.T_f), 5),
     "simulate": best(lambda: mrff.simulate(plant, signal), 5),
     "design": best(design, 3),
@@ -496,7 +490,7 @@ def _threads(section: Section, config: Config) -> float | None:
     section.text(
         "A user script in fresh processes: BLAS library default threads (no limit set by "
         "the user) against `OPENBLAS_NUM_THREADS=1`, three alternating rounds of each, best "
-        "of 3-20 calls per round, the best round:"
+        "of 3-200 calls per round (200 of the 1 ms chain), the best round:"
     )
     section.table(["call", "default threads", "one thread", "ratio"], rows)
     return worst

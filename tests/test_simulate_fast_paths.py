@@ -190,7 +190,7 @@ def test_intersample_points_across_segments_match_expm():
 
 
 @pytest.mark.parametrize("count", [1, 6, 7, 8, 14, 15, 100])
-@pytest.mark.parametrize("t0", [0.0, 0.37, -2.5, 1e4])
+@pytest.mark.parametrize("t0", [0.0, -0.0, 0.37, -2.5, 1e4])
 def test_sample_times_are_bitwise_the_uniform_grid(monkeypatch, count, t0):
     monkeypatch.setattr(simulate_module, "_TIMES_CHUNK", 7)
     times = simulate_module._sample_times(count, t0, T_U)

@@ -430,11 +430,14 @@ _TIMES_CHUNK = 32768
 
 def _sample_times(count: int, t_start: float, T_u: float) -> np.ndarray:
     """``t_start + k T_u`` for ``k = 0..count-1``, rounded as ``float(k) * T_u + t_start``,
-    written once, chunk by chunk (no full-size temporary, no second pass)."""
+    written once, chunk by chunk (no full-size temporary, no second pass). Adding a start
+    of zero changes no instant (``x + 0.0 == x``, also for ``-0.0``), so it is skipped."""
+    shifted = t_start != 0.0
     if count <= _TIMES_CHUNK:
         times = np.arange(count, dtype=float)
         times *= T_u
-        times += t_start
+        if shifted:
+            times += t_start
         return times
     times = np.empty(count)
     counting = np.arange(_TIMES_CHUNK, dtype=float)  # k of the chunk: exact integers
@@ -442,7 +445,8 @@ def _sample_times(count: int, t_start: float, T_u: float) -> np.ndarray:
         part = times[first : first + _TIMES_CHUNK]
         size = part.size
         np.multiply(counting[:size], T_u, out=part)
-        part += t_start
+        if shifted:
+            part += t_start
         counting += _TIMES_CHUNK  # exact below 2^53
     return times
 
