@@ -373,3 +373,21 @@ def test_a_negligible_centre_of_gravity_offset_keeps_the_stage_invertible():
         sensor_points=np.reshape([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0625, 0.0], (3, 3)),
     )
     assert invariant_zeros(stage.plant()).size == 0
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=UnsupportedPlantError,
+    reason="the same limitation (found by hypothesis exploring locally): a force point "
+    "2.2e-16 m off the origin on one axis gives B entries ~eps of the others, and the "
+    "balanced staircase's rank decisions come out ambiguous, so the stage is refused",
+)
+def test_a_negligible_force_lever_arm_keeps_the_stage_invertible():
+    stage = SixDofStage(
+        mass=1.0,
+        inertia=np.diag([0.0625, 0.0625, 0.0625]),
+        cog=(0.0, 0.0, 0.0),
+        force_points=np.reshape([0.0] * 6 + [2.220446049250313e-16, 0.0, 0.0], (3, 3)),
+        sensor_points=np.reshape([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0625, 0.0], (3, 3)),
+    )
+    assert invariant_zeros(stage.plant()).size == 0

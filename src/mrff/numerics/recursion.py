@@ -11,9 +11,11 @@ A Python loop over 10^6 samples takes seconds. Here the samples are cut into blo
    double-double;
 3. every state inside every block, and with :func:`propagate_observed` every output
    ``C x + D u``, comes from one product per chunk, ``[x[bL] | u[bL..bL+L-1]]`` against
-   the powers ``[Phi^j]`` and the block-Toeplitz impulse response ``[Phi^(j-1-i) Gamma]``
-   (the rows of a block's first half skip the inputs they do not depend on). The chunks
-   are cache-sized and the products write straight into the result.
+   the powers ``[Phi^j]`` and the block-Toeplitz impulse response ``[Phi^(j-1-i) Gamma]``,
+   taken by half blocks: the first half from ``[x[bL] | u[bL..bL+L/2-1]]``, the second by
+   the same operator from ``[x[bL+L/2] | u[bL+L/2..]]``, its state from one thin product
+   (for the stage, n = 4, m = 2, L = 16: 40 % fewer multiply-adds than whole blocks). The chunks are cache-sized and the
+   products write straight into the result.
 
 Runs longer than :data:`_SEGMENT_SAMPLES` are cut into segments, each started from the last
 state of the one before, so the temporaries (``f``, the boundaries) stay small and the time
@@ -278,8 +280,9 @@ class _Operators:
         "feedthrough",
         "free_T",
         "half",
+        "halves",
+        "mid_T",
         "nbytes",
-        "pieces",
         "reach",
         "stacked",
         "stacked_out",
@@ -320,31 +323,36 @@ class _Operators:
                 for j in range(L):
                     out[n + j * m : n + (j + 1) * m, j * p : (j + 1) * p] += D.T
             self.stacked_out = out
-        # the largest column sum of |operator|: with operands below M, every partial sum
-        # of the products is below M times this (the overflow bound of _segment)
-        columns = [self.stacked] if C is None else [self.stacked, self.stacked_out]
-        self.reach = max(float(np.abs(c).sum(axis=0).max(initial=0.0)) for c in columns)
-        # the rows j < H of a block need only u[bL..bL+H-1] (the Toeplitz part is block
-        # lower triangular): the first half's products skip the zero rows, a fifth fewer
-        # multiply-adds than one product over the whole block
-        self.half = L // 2 if L >= 4 else 0
-        widths = (n,) if C is None else (n, C.shape[0])
-        self.pieces = [self._pieces(c, w) for c, w in zip(columns, widths, strict=True)]
-        self.nbytes = 2 * sum(c.nbytes for c in columns)
-        self._nested = None
-
-    def _pieces(self, operator: np.ndarray, width: int) -> list[tuple[int, slice, np.ndarray]]:
-        """``(operand columns, result columns, operator)`` of the products of one block."""
+        # the rows of a block come as two halves of H = L / 2 (L even): the first from
+        # [x[bL] | u[bL..bL+H-1]], the second from [x[bL+H] | u[bL+H..bL+L-1]] by the same
+        # operator (the block's first H columns, the Toeplitz part cut to H inputs), where
+        # x[bL+H] comes from the first operand by one thin product (column block H). Half
+        # the blocks, twice the rows: (n + H m) H instead of (n + L m) L multiply-adds per
+        # output column and block (about 40 % fewer for the stage), one product per chunk
+        # for the states (one for the outputs).
+        # x[bL+H] feeds no later boundary (no drift); the second half's first row is
+        # I x[bL+H] = x[bL+H] exactly
+        self.half = L // 2 if L >= 4 and L % 2 == 0 else 0
         H = self.half
-        n, m = self.Gamma.shape
-        if not H:
-            return [(operator.shape[0], slice(None), operator)]
-        first = np.ascontiguousarray(operator[: n + H * m, : H * width])
-        second = np.ascontiguousarray(operator[:, H * width :])
-        return [
-            (n + H * m, slice(0, H * width), first),
-            (operator.shape[0], slice(H * width, None), second),
-        ]
+        widths = (n,) if C is None else (n, C.shape[0])
+        if H:
+            self.mid_T = np.ascontiguousarray(self.stacked[: n + H * m, H * n : (H + 1) * n])
+            self.halves = [
+                np.ascontiguousarray(c[: n + H * m, : H * w])
+                for c, w in zip(_columns_of(self), widths, strict=True)
+            ]
+        else:
+            self.mid_T, self.halves = None, None
+        # the largest column sum of |operator|: with operands below M, every partial sum
+        # of the products is below M times this (the overflow bound of _segment); with
+        # halves, the second half's operand holds x[bL+H], below M times mid_T's sum
+        reach = max(_column_reach(c) for c in _columns_of(self))
+        if H:
+            mid = _column_reach(self.mid_T)
+            reach = max(reach, mid, max(1.0, mid) * max(_column_reach(c) for c in self.halves))
+        self.reach = reach
+        self.nbytes = 2 * sum(c.nbytes for c in _columns_of(self))
+        self._nested = None
 
     def nested(self) -> _Operators:
         """The operators of the boundary recursion ``x[(b+1)L] = Phi^L x[bL] + forced``."""
@@ -352,6 +360,16 @@ class _Operators:
             n = self.Gamma.shape[0]
             self._nested = _build(self.Phi_L, self.Phi_L_lo, np.eye(n), min(self.L, _NESTED_BLOCK))
         return self._nested
+
+
+def _columns_of(ops: _Operators) -> list[np.ndarray]:
+    """The operators of one whole block: states, and outputs when observed."""
+    return [ops.stacked] if ops.stacked_out is None else [ops.stacked, ops.stacked_out]
+
+
+def _column_reach(operator: np.ndarray) -> float:
+    """The largest column sum of ``|operator|`` (0 for an empty one)."""
+    return float(np.abs(operator).sum(axis=0).max(initial=0.0))
 
 
 def _build(Phi_hi, Phi_lo, Gamma, L, C=None, D=None) -> _Operators:
@@ -574,37 +592,21 @@ def _segment(
             x = boundary[b]
             boundary[b + 1] = Phi_L @ x + (Phi_L_lo @ x + forced[b])
 
-    # pass 2, the in-block rows chunk by chunk: [x[bL] | u[bL..bL+L-1]] joined in a
-    # chunk-sized buffer (in the cache), one product straight into the states (and one
-    # into the outputs): no thin (k = n) product, no temporary of the result's size
+    # pass 2, the in-block rows chunk by chunk: [x[bL] | u[bL..bL+L-1]] (or each half
+    # block's, see _Operators) joined in a chunk-sized buffer (in the cache), one product
+    # straight into the states (and one into the outputs): no temporary of the result's size
     inside = states[first : first + blocks * L].reshape(blocks, L * n)
     width = n + L * m + L * n
+    outside = None
     if observed:
         p = outputs.shape[1]
         outside = outputs[first : first + blocks * L].reshape(blocks, L * p)
         width += L * p
     rows = _chunk_rows(blocks, width)
-    joined = np.empty((rows, n + L * m))
-    # the rows of the boundaries and of U as single opaque items (bitwise copies), so that
-    # joining them copies one item per row instead of running numpy's strided loop over a
-    # few doubles at a time (a third of the cost of the join)
-    row_bytes = 8 * (n + L * m)
-    x_items = np.ndarray((rows,), _void(8 * n), joined, 0, (row_bytes,))
-    u_items = np.ndarray((rows,), _void(8 * L * m), joined, 8 * n, (row_bytes,))
-    boundary_items = boundary.view(_void(8 * n))[:, 0]  # boundary, U: C-contiguous
-    U_items = U.view(_void(8 * L * m))[:, 0]
-    for row in range(0, blocks, rows):
-        end = min(row + rows, blocks)
-        operand = joined[: end - row]
-        x_items[: end - row] = boundary_items[row:end]
-        u_items[: end - row] = U_items[row:end]
-        for columns, where, operator in ops.pieces[0]:
-            np.matmul(operand[:, :columns], operator, out=inside[row:end, where])
-        if observed:
-            for columns, where, operator in ops.pieces[1]:
-                np.matmul(operand[:, :columns], operator, out=outside[row:end, where])
-        if observe is not None:
-            observe(states, first + row * L, first + end * L)
+    if ops.half:
+        _halves(ops, U, boundary, inside, outside, rows, states, first, observe)
+    else:
+        _whole_blocks(ops, U, boundary, inside, outside, rows, states, first, observe)
     # no overflow in the blocks: every partial sum of a product is at most the largest
     # operand entry (at most the root of a chunk's sum of squares) times the largest column
     # sum of |[Phi^j | toeplitz_j]| (and of the output columns), so that bound below the
@@ -622,6 +624,73 @@ def _segment(
         ops, u, boundary[-1:], states, outputs, start, observe, u_end, bound
     )
     return end_state, bounded and tail_bounded
+
+
+def _joined(rows: int, parts: tuple[int, int], every: int = 1):
+    """A buffer of ``rows`` rows of ``sum(parts)`` doubles, and views of its two column
+    ranges as single opaque items (of every ``every``-th row for the first), so that
+    joining copies one item per row instead of running numpy's strided loop over a few
+    doubles at a time (a third of the cost of the join)."""
+    first, second = parts
+    row_bytes = 8 * (first + second)
+    joined = np.empty((rows, first + second))
+    left = np.ndarray((-(-rows // every),), _void(8 * first), joined, 0, (every * row_bytes,))
+    right = np.ndarray((rows,), _void(8 * second), joined, 8 * first, (row_bytes,))
+    return joined, left, right
+
+
+def _items(array: np.ndarray) -> np.ndarray:
+    """The rows of a C-contiguous 2-D array as single opaque items (bitwise copies)."""
+    return array.view(_void(array.itemsize * array.shape[1]))[:, 0]
+
+
+def _whole_blocks(ops: _Operators, U, boundary, inside, outside, rows, states, first, observe):
+    """Pass 2 of :func:`_segment` with one product per block: ``[x[bL] | U[b]]``."""
+    L = ops.L
+    n, m = ops.Gamma.shape
+    blocks = U.shape[0]
+    joined, x_items, u_items = _joined(rows, (n, L * m))
+    boundary_items, U_items = _items(boundary), _items(U)
+    for row in range(0, blocks, rows):
+        end = min(row + rows, blocks)
+        x_items[: end - row] = boundary_items[row:end]
+        u_items[: end - row] = U_items[row:end]
+        operand = joined[: end - row]
+        np.matmul(operand, ops.stacked, out=inside[row:end])
+        if outside is not None:
+            np.matmul(operand, ops.stacked_out, out=outside[row:end])
+        if observe is not None:
+            observe(states, first + row * L, first + end * L)
+
+
+def _halves(ops: _Operators, U, boundary, inside, outside, rows, states, first, observe):
+    """Pass 2 of :func:`_segment` by half blocks (:class:`_Operators`): rows ``2b`` of the
+    operand are ``[x[bL] | u[bL..bL+H-1]]``, rows ``2b + 1`` ``[x[bL+H] | u[bL+H..]]``."""
+    L, H = ops.L, ops.half
+    n, m = ops.Gamma.shape
+    blocks = U.shape[0]
+    halves = U.reshape(2 * blocks, H * m)  # row 2b + h: the inputs of half h of block b
+    joined, x_items, u_items = _joined(2 * rows, (n, H * m), every=2)
+    middle = np.empty((rows, n))
+    # the x part of the odd rows, where x[bL+H] goes
+    mid_items = np.ndarray((rows,), _void(8 * n), joined, 8 * (n + H * m), (16 * (n + H * m),))
+    boundary_items, half_items, middle_items = _items(boundary), _items(halves), _items(middle)
+    states_op = ops.halves[0]
+    outputs_op = ops.halves[1] if outside is not None else None
+    for row in range(0, blocks, rows):
+        end = min(row + rows, blocks)
+        count = end - row
+        u_items[: 2 * count] = half_items[2 * row : 2 * end]
+        x_items[:count] = boundary_items[row:end]
+        operand = joined[: 2 * count]
+        np.matmul(operand[0::2], ops.mid_T, out=middle[:count])
+        mid_items[:count] = middle_items[:count]
+        np.matmul(operand, states_op, out=inside[row:end].reshape(2 * count, H * n))
+        if outputs_op is not None:
+            p = outputs_op.shape[1] // H
+            np.matmul(operand, outputs_op, out=outside[row:end].reshape(2 * count, H * p))
+        if observe is not None:
+            observe(states, first + row * L, first + end * L)
 
 
 def _last_rows(ops: _Operators, u, x, states, outputs, start: int, observe, u_end, bound):
