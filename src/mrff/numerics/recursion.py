@@ -14,8 +14,8 @@ A Python loop over 10^6 samples takes seconds. Here the samples are cut into blo
    the powers ``[Phi^j]`` and the block-Toeplitz impulse response ``[Phi^(j-1-i) Gamma]``,
    taken by half blocks: the first half from ``[x[bL] | u[bL..bL+L/2-1]]``, the second by
    the same operator from ``[x[bL+L/2] | u[bL+L/2..]]``, its state from one thin product
-   (for the stage, n = 4, m = 2, L = 16: 40 % fewer multiply-adds than whole blocks). The chunks are cache-sized and the
-   products write straight into the result.
+   (for the stage, n = 4, m = 2, L = 16: 40 % fewer multiply-adds than whole blocks). The
+   chunks are cache-sized and the products write straight into the result.
 
 Runs longer than :data:`_SEGMENT_SAMPLES` are cut into segments, each started from the last
 state of the one before, so the temporaries (``f``, the boundaries) stay small and the time
