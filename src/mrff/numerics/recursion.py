@@ -580,10 +580,15 @@ def _segment(
             ranges.append(flat @ flat)
     # the boundaries x[bL] are the same recursion again, on (Phi^L, I, forced), down to
     # fewer than L of them (one product from x0); a handful of them (a short run, the
-    # deepest level) by steps with Phi^L in double-double, without building the nested
+    # deepest level): for a small plant, whose nested operators are kept with its own in
+    # the cache, by two products from x0 (the nested powers, rounded from double-double);
+    # otherwise by steps with Phi^L in double-double, without building the nested
     # operators: no Python loop over more than _SHORT_LOOP boundaries
     if blocks > _SHORT_LOOP:
         boundary = _propagate(ops.nested(), forced, x0)
+    elif n <= _CACHE_STATES and blocks < min(L, _NESTED_BLOCK):
+        boundary = np.empty((blocks + 1, n))
+        _last_rows(ops.nested(), forced, x0[None, :], boundary, None, 0, None, None, False)
     else:
         boundary = np.empty((blocks + 1, n))
         boundary[0] = x0
@@ -603,7 +608,7 @@ def _segment(
         outside = outputs[first : first + blocks * L].reshape(blocks, L * p)
         width += L * p
     rows = _chunk_rows(blocks, width)
-    if ops.half:
+    if ops.half and blocks >= _HALVES_FROM:
         _halves(ops, U, boundary, inside, outside, rows, states, first, observe)
     else:
         _whole_blocks(ops, U, boundary, inside, outside, rows, states, first, observe)
@@ -731,6 +736,10 @@ def _void(size: int) -> np.dtype:
     """An opaque item of ``size`` bytes (a row of doubles copied as one)."""
     return np.dtype((np.void, size))
 
+
+#: Fewest blocks taken by half blocks (fewer: one product per whole block, the fewer numpy
+#: calls of which cost less than the multiply-adds the halves save).
+_HALVES_FROM = 64
 
 #: Most block boundaries stepped by a Python loop (more: the nested recursion).
 _SHORT_LOOP = 8
