@@ -356,38 +356,40 @@ def test_impossible_parameters(changes, error, match):
         SixDofStage(**changes)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=UnsupportedPlantError,
-    reason="known limitation of the balancing: a centre of gravity offset of ~1e-34 m (107 "
-    "octaves below the other entries, inside the start's 120-octave range) still pulls the "
-    "power-of-two scaling far enough that the staircase calls C rank deficient; the start "
-    "needs a robust (e.g. Huber) loss instead of a range cut",
-)
-def test_a_negligible_centre_of_gravity_offset_keeps_the_stage_invertible():
+_NEGLIGIBLE_OFFSETS = [
+    pytest.param(
+        {"cog": (3.851859888774472e-34, 1.504632769052528e-36, 0.0)},
+        id="centre of gravity 1e-34 m",
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=UnsupportedPlantError,
+            reason="known limitation of the balancing: a centre of gravity offset of ~1e-34 m "
+            "(107 octaves below the other entries, inside the start's 120-octave range) still "
+            "pulls the power-of-two scaling far enough that the staircase calls C rank "
+            "deficient; the start needs a robust (e.g. Huber) loss instead of a range cut",
+        ),
+    ),
+    pytest.param(
+        {"force_points": np.reshape([0.0] * 6 + [2.220446049250313e-16, 0.0, 0.0], (3, 3))},
+        id="force lever arm 2e-16 m",
+        marks=pytest.mark.xfail(
+            strict=True,
+            raises=UnsupportedPlantError,
+            reason="the same limitation (found by hypothesis exploring locally): a force point "
+            "2.2e-16 m off the origin on one axis gives B entries ~eps of the others, and the "
+            "staircase's rank decisions on the balanced plant come out ambiguous",
+        ),
+    ),
+]
+
+
+@pytest.mark.parametrize("offset", _NEGLIGIBLE_OFFSETS)
+def test_a_negligible_offset_keeps_the_stage_invertible(offset):
+    geometry = {"cog": (0.0, 0.0, 0.0), "force_points": np.zeros((3, 3)), **offset}
     stage = SixDofStage(
         mass=1.0,
         inertia=np.diag([0.0625, 0.0625, 0.0625]),
-        cog=(3.851859888774472e-34, 1.504632769052528e-36, 0.0),
-        force_points=np.zeros((3, 3)),
         sensor_points=np.reshape([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0625, 0.0], (3, 3)),
-    )
-    assert invariant_zeros(stage.plant()).size == 0
-
-
-@pytest.mark.xfail(
-    strict=True,
-    raises=UnsupportedPlantError,
-    reason="the same limitation (found by hypothesis exploring locally): a force point "
-    "2.2e-16 m off the origin on one axis gives B entries ~eps of the others, and the "
-    "balanced staircase's rank decisions come out ambiguous, so the stage is refused",
-)
-def test_a_negligible_force_lever_arm_keeps_the_stage_invertible():
-    stage = SixDofStage(
-        mass=1.0,
-        inertia=np.diag([0.0625, 0.0625, 0.0625]),
-        cog=(0.0, 0.0, 0.0),
-        force_points=np.reshape([0.0] * 6 + [2.220446049250313e-16, 0.0, 0.0], (3, 3)),
-        sensor_points=np.reshape([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0625, 0.0], (3, 3)),
+        **geometry,
     )
     assert invariant_zeros(stage.plant()).size == 0
