@@ -389,6 +389,11 @@ _CACHE_STATES = 16
 _CACHE = Memo(_CACHE_ENTRIES)  # forgotten by mrff.numerics.staircase.clear_memos
 
 
+def _kept(ops: _Operators) -> bool:
+    """Whether operators like these stay in the cache (with the nested ones they build)."""
+    return ops.nbytes <= _CACHE_ENTRY_BYTES and ops.Gamma.shape[0] <= _CACHE_STATES
+
+
 def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
     """The cached :class:`_Operators` of ``(Phi, Gamma, L, C, D)`` (built on a miss)."""
     key = (
@@ -404,7 +409,7 @@ def _operators(Phi, Gamma, L, C=None, D=None) -> _Operators:
         return found
     with one_blas_thread():  # a short run's caller may not limit BLAS threads
         built = _build(Phi, np.zeros_like(Phi), Gamma, L, C, D)
-    if built.nbytes <= _CACHE_ENTRY_BYTES and Phi.shape[0] <= _CACHE_STATES:
+    if _kept(built):
         _CACHE.put(key, built)
     return built
 
@@ -586,7 +591,7 @@ def _segment(
     # operators: no Python loop over more than _SHORT_LOOP boundaries
     if blocks > _SHORT_LOOP:
         boundary = _propagate(ops.nested(), forced, x0)
-    elif n <= _CACHE_STATES and blocks < min(L, _NESTED_BLOCK):
+    elif _kept(ops) and blocks < min(L, _NESTED_BLOCK):
         boundary = np.empty((blocks + 1, n))
         _last_rows(ops.nested(), forced, x0[None, :], boundary, None, 0, None, None, False)
     else:
