@@ -41,11 +41,12 @@ T_U = 200e-6
 @pytest.fixture
 def tiny_pieces(monkeypatch):
     """Chunks of 1-3 blocks, segments of 400 samples (25 blocks of 16: a nested recursion
-    and its short loop), the overflow bound from 51 samples on, times in chunks of 7: a
-    few hundred samples cross every kind of boundary."""
+    and its short loop), half blocks from 2 blocks on, the overflow bound from 51 samples
+    on, times in chunks of 7: a few hundred samples cross every kind of boundary."""
     monkeypatch.setattr(recursion, "_CHUNK_BYTES", 8 * 400)
     monkeypatch.setattr(recursion, "_SEGMENT_SAMPLES", 400)
     monkeypatch.setattr(recursion, "_EXACT_CHECK_SAMPLES", 50)
+    monkeypatch.setattr(recursion, "_HALVES_FROM", 2)  # half blocks from 2 blocks on
     monkeypatch.setattr(simulate_module, "_TIMES_CHUNK", 7)
 
 

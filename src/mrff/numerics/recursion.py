@@ -636,15 +636,15 @@ def _segment(
     return end_state, bounded and tail_bounded
 
 
-def _joined(rows: int, parts: tuple[int, int], every: int = 1):
+def _joined(rows: int, parts: tuple[int, int]):
     """A buffer of ``rows`` rows of ``sum(parts)`` doubles, and views of its two column
-    ranges as single opaque items (of every ``every``-th row for the first), so that
-    joining copies one item per row instead of running numpy's strided loop over a few
-    doubles at a time (a third of the cost of the join)."""
+    ranges as single opaque items, one per row, so that joining copies one item per row
+    instead of running numpy's strided loop over a few doubles at a time (a third of the
+    cost of the join)."""
     first, second = parts
     row_bytes = 8 * (first + second)
     joined = np.empty((rows, first + second))
-    left = np.ndarray((-(-rows // every),), _void(8 * first), joined, 0, (every * row_bytes,))
+    left = np.ndarray((rows,), _void(8 * first), joined, 0, (row_bytes,))
     right = np.ndarray((rows,), _void(8 * second), joined, 8 * first, (row_bytes,))
     return joined, left, right
 
@@ -680,10 +680,9 @@ def _halves(ops: _Operators, U, boundary, inside, outside, rows, states, first, 
     n, m = ops.Gamma.shape
     blocks = U.shape[0]
     halves = U.reshape(2 * blocks, H * m)  # row 2b + h: the inputs of half h of block b
-    joined, x_items, u_items = _joined(2 * rows, (n, H * m), every=2)
+    joined, x_items, u_items = _joined(2 * rows, (n, H * m))
+    start_items, mid_items = x_items[0::2], x_items[1::2]  # x[bL] and x[bL+H]
     middle = np.empty((rows, n))
-    # the x part of the odd rows, where x[bL+H] goes
-    mid_items = np.ndarray((rows,), _void(8 * n), joined, 8 * (n + H * m), (16 * (n + H * m),))
     boundary_items, half_items, middle_items = _items(boundary), _items(halves), _items(middle)
     states_op = ops.halves[0]
     outputs_op = ops.halves[1] if outside is not None else None
@@ -691,7 +690,7 @@ def _halves(ops: _Operators, U, boundary, inside, outside, rows, states, first, 
         end = min(row + rows, blocks)
         count = end - row
         u_items[: 2 * count] = half_items[2 * row : 2 * end]
-        x_items[:count] = boundary_items[row:end]
+        start_items[:count] = boundary_items[row:end]
         operand = joined[: 2 * count]
         np.matmul(operand[0::2], ops.mid_T, out=middle[:count])
         mid_items[:count] = middle_items[:count]
